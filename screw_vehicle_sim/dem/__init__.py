@@ -1,0 +1,1 @@
+"""The DEM engine: Hertz-Mindlin particles, planes and meshes, in numba kernels."""

@@ -1,0 +1,161 @@
+"""Velocity-Verlet integration of particle bodies (single spheres and rigid clumps).
+
+One step is  kick(dt/2) + drift(dt)  ->  forces  ->  kick(dt/2), so positions, velocities
+and forces in the state are all at the same time level. Translation is plain velocity
+Verlet. Spheres rotate with w += dt/2 T/I. Clumps carry their world-frame angular momentum L
+(kicked like a velocity) and a unit quaternion q = (w, x, y, z); the drift rotates q by the
+half-step angular velocity omega = R I^-1 R^T L, evaluated at the mid-rotation (one fixed-point
+iteration), so a torque-free clump keeps L exactly and its energy to second order in dt.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True)
+def quat_rotate(q, vx, vy, vz):
+    """Rotate vector v by unit quaternion q = (w, x, y, z)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    # t = 2 q_vec x v ; v' = v + w t + q_vec x t
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
+
+
+@njit(cache=True)
+def quat_rotate_inverse(q, vx, vy, vz):
+    """Rotate vector v by the conjugate of q (world -> body frame)."""
+    w, x, y, z = q[0], -q[1], -q[2], -q[3]
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + (y * tz - z * ty),
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx))
+
+
+@njit(cache=True)
+def quat_advance(q, wx, wy, wz, dt, out):
+    """out = exp(omega dt / 2) * q, renormalised (omega in the world frame)."""
+    ang = math.sqrt(wx * wx + wy * wy + wz * wz) * dt
+    if ang > 0.0:
+        s = math.sin(0.5 * ang) / (ang / dt)
+        c = math.cos(0.5 * ang)
+        rw, rx, ry, rz = c, wx * s, wy * s, wz * s
+    else:
+        rw, rx, ry, rz = 1.0, 0.0, 0.0, 0.0
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    nw = rw * w - rx * x - ry * y - rz * z
+    nx = rw * x + rx * w + ry * z - rz * y
+    ny = rw * y - rx * z + ry * w + rz * x
+    nz = rw * z + rx * y - ry * x + rz * w
+    norm = math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    out[0] = nw / norm
+    out[1] = nx / norm
+    out[2] = ny / norm
+    out[3] = nz / norm
+
+
+@njit(cache=True)
+def omega_from_momentum(q, L, inertia):
+    """World angular velocity R I^-1 R^T L for principal inertia ``inertia`` (body frame)."""
+    lx, ly, lz = quat_rotate_inverse(q, L[0], L[1], L[2])
+    return quat_rotate(q, lx / inertia[0], ly / inertia[1], lz / inertia[2])
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(dt, gravity, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
+               elem_start, e_offset, ex, ex_ref, disp2):
+    """Half kick with the current forces, full drift, new element positions.
+
+    ``disp2[b]`` gets the largest squared displacement of b's elements since ``ex_ref``
+    (the positions at the last neighbour-list build).
+    """
+    h = 0.5 * dt
+    qmid = np.empty((bx.shape[0], 4))
+    for b in prange(bx.shape[0]):
+        inv_m = 1.0 / b_mass[b]
+        for a in range(3):
+            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a])
+            bx[b, a] += dt * bv[b, a]
+        if b_sphere[b]:
+            inv_i = 1.0 / b_inertia[b, 0]
+            for a in range(3):
+                bw[b, a] += h * bt[b, a] * inv_i
+        else:
+            for a in range(3):
+                bL[b, a] += h * bt[b, a]
+            q = bq[b]
+            w0 = omega_from_momentum(q, bL[b], b_inertia[b])
+            quat_advance(q, w0[0], w0[1], w0[2], h, qmid[b])
+            wm = omega_from_momentum(qmid[b], bL[b], b_inertia[b])
+            quat_advance(q, wm[0], wm[1], wm[2], dt, q)
+            w1 = omega_from_momentum(q, bL[b], b_inertia[b])
+            bw[b, 0], bw[b, 1], bw[b, 2] = w1[0], w1[1], w1[2]
+        worst = 0.0
+        for e in range(elem_start[b], elem_start[b + 1]):
+            if b_sphere[b]:
+                ox = oy = oz = 0.0
+            else:
+                ox, oy, oz = quat_rotate(bq[b], e_offset[e, 0], e_offset[e, 1], e_offset[e, 2])
+            ex[e, 0] = bx[b, 0] + ox
+            ex[e, 1] = bx[b, 1] + oy
+            ex[e, 2] = bx[b, 2] + oz
+            d0 = ex[e, 0] - ex_ref[e, 0]
+            d1 = ex[e, 1] - ex_ref[e, 1]
+            d2 = ex[e, 2] - ex_ref[e, 2]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            if dd > worst:
+                worst = dd
+        disp2[b] = worst
+
+
+@njit(cache=True, parallel=True)
+def collect_and_kick(dt, gravity, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
+                     elem_start, ef, et):
+    """Sum element forces into body forces ``bf``/``bt``, then the closing half kick."""
+    h = 0.5 * dt
+    for b in prange(bv.shape[0]):
+        fx = fy = fz = 0.0
+        tx = ty = tz = 0.0
+        for e in range(elem_start[b], elem_start[b + 1]):
+            fx += ef[e, 0]
+            fy += ef[e, 1]
+            fz += ef[e, 2]
+            tx += et[e, 0]
+            ty += et[e, 1]
+            tz += et[e, 2]
+        bf[b, 0], bf[b, 1], bf[b, 2] = fx, fy, fz
+        bt[b, 0], bt[b, 1], bt[b, 2] = tx, ty, tz
+        inv_m = 1.0 / b_mass[b]
+        for a in range(3):
+            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a])
+        if b_sphere[b]:
+            inv_i = 1.0 / b_inertia[b, 0]
+            for a in range(3):
+                bw[b, a] += h * bt[b, a] * inv_i
+        else:
+            for a in range(3):
+                bL[b, a] += h * bt[b, a]
+            w1 = omega_from_momentum(bq[b], bL[b], b_inertia[b])
+            bw[b, 0], bw[b, 1], bw[b, 2] = w1[0], w1[1], w1[2]
+
+
+@njit(cache=True, parallel=True)
+def place_elements(bx, bq, b_sphere, elem_start, e_offset, ex):
+    """Element positions from body poses (after loading or editing a state)."""
+    for b in prange(bx.shape[0]):
+        for e in range(elem_start[b], elem_start[b + 1]):
+            if b_sphere[b]:
+                ox = oy = oz = 0.0
+            else:
+                ox, oy, oz = quat_rotate(bq[b], e_offset[e, 0], e_offset[e, 1], e_offset[e, 2])
+            ex[e, 0] = bx[b, 0] + ox
+            ex[e, 1] = bx[b, 1] + oy
+            ex[e, 2] = bx[b, 2] + oz

@@ -1,0 +1,391 @@
+"""The DEM step: orders the kernels, owns the neighbour lists and contact histories.
+
+One step (velocity Verlet):
+  1. kick(dt/2) + drift(dt) of the particle bodies; kinematic meshes move with their velocity
+  2. neighbour list rebuilt (and particles sorted into cell order) if any element moved more
+     than skin/2 since the last build; mesh candidates rebuilt then, or when a mesh moved
+     more than skin/2 since their build
+  3. contact forces: element pairs and planes, meshes, partner shares gathered
+  4. body forces summed from elements, closing kick(dt/2); mesh wrenches summed
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from ..errors import ConfigError, TimestepError
+from . import forces, integrate, mesh as meshmod, neighbor
+from .contact import rayleigh_time
+from .params import DemParams, MaterialTable, history_mode
+
+log = logging.getLogger(__name__)
+
+# EDEM's normal range is 10-40 % of the Rayleigh time; above 40 % we refuse to run.
+MAX_RAYLEIGH_FRACTION = 0.4
+
+
+@dataclass(frozen=True)
+class Plane:
+    """Infinite plane through ``point`` with unit ``normal`` pointing into the particles."""
+
+    point: tuple[float, float, float]
+    normal: tuple[float, float, float]
+    material: int
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+def box_planes(lo, hi, material: int, top: bool = False) -> list[Plane]:
+    """Floor and four side walls of the box [lo, hi] (and a lid if ``top``)."""
+    planes = [Plane((0.0, 0.0, lo[2]), (0.0, 0.0, 1.0), material)]
+    for a in range(2):
+        n = [0.0, 0.0, 0.0]
+        n[a] = 1.0
+        p = [0.0, 0.0, 0.0]
+        p[a] = lo[a]
+        planes.append(Plane(tuple(p), tuple(n), material))
+        n2 = [0.0, 0.0, 0.0]
+        n2[a] = -1.0
+        p2 = [0.0, 0.0, 0.0]
+        p2[a] = hi[a]
+        planes.append(Plane(tuple(p2), tuple(n2), material))
+    if top:
+        planes.append(Plane((0.0, 0.0, hi[2]), (0.0, 0.0, -1.0), material))
+    return planes
+
+
+def critical_timestep(e_radius, e_material, table: MaterialTable) -> tuple[float, float]:
+    """(Rayleigh time [s], radius [m]) at the element with the smallest Rayleigh time."""
+    best = (math.inf, 0.0)
+    for m in np.unique(e_material):
+        r = float(e_radius[e_material == m].min())
+        tr = rayleigh_time(r, table.density[m], table.youngs[m], table.poisson[m])
+        if tr < best[0]:
+            best = (tr, r)
+    return best
+
+
+def resolve_timestep(params: DemParams, e_radius, e_material, table: MaterialTable) -> float:
+    """The configured step, or rayleigh_fraction x T_R; refuse one above the stable limit."""
+    t_r, r = critical_timestep(e_radius, e_material, table)
+    limit = MAX_RAYLEIGH_FRACTION * t_r
+    if params.timestep_s is None:
+        return params.rayleigh_fraction * t_r
+    if params.timestep_s > limit:
+        raise TimestepError(
+            f"dem.timestep_s = {params.timestep_s:.4g} s exceeds the stable limit {limit:.4g} s "
+            f"({MAX_RAYLEIGH_FRACTION:.0%} of the Rayleigh time {t_r:.4g} s at the smallest "
+            f"particle radius {r * 1e3:.4g} mm); allowed range (0, {limit:.4g}]")
+    return params.timestep_s
+
+
+@dataclass
+class _MeshArrays:
+    """The meshes concatenated for the kernels."""
+
+    local: np.ndarray
+    vertex_body: np.ndarray
+    faces: np.ndarray
+    face_edges: np.ndarray
+    edges: np.ndarray
+    tri_body: np.ndarray
+    world: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.world = self.local.copy()
+
+
+def _concat_meshes(bodies: list[meshmod.MeshBody]) -> _MeshArrays:
+    if not bodies:
+        zi = np.zeros((0, 3), np.int64)
+        return _MeshArrays(np.zeros((0, 3)), np.zeros(0, np.int64), zi, zi,
+                           np.zeros((0, 2), np.int64), np.zeros(0, np.int64))
+    local, vb, faces, fe, edges, tb = [], [], [], [], [], []
+    nv = ne = 0
+    for k, b in enumerate(bodies):
+        g = b.geometry
+        local.append(g.vertices)
+        vb.append(np.full(g.vertices.shape[0], k, np.int64))
+        faces.append(g.faces + nv)
+        fe.append(g.face_edges + ne)
+        edges.append(g.edges + nv)
+        tb.append(np.full(g.n_faces, k, np.int64))
+        nv += g.vertices.shape[0]
+        ne += g.edges.shape[0]
+    return _MeshArrays(np.concatenate(local), np.concatenate(vb), np.concatenate(faces),
+                       np.concatenate(fe), np.concatenate(edges), np.concatenate(tb))
+
+
+class DemSimulation:
+    """Particles, boundaries and contact state advanced by ``step()``.
+
+    Non-kinematic meshes (``MeshBody.kinematic = False``) are driven by the caller: before each
+    ``step()`` set their pose and velocity *at the end of that step*; after it, read the
+    particles' force and torque on them from ``MeshBody.force``/``torque``.
+    """
+
+    def __init__(self, particles, table: MaterialTable, params: DemParams,
+                 planes=(), meshes=(), *, _restore: dict | None = None):
+        self.particles = particles
+        self.table = table
+        self.params = params
+        self.planes = list(planes)
+        self.meshes = list(meshes)
+        p = particles
+        if p.n_bodies == 0:
+            raise ConfigError("particles: the simulation needs at least one particle")
+        if np.any(~(p.e_radius > 0)):
+            raise ConfigError(f"particles.radius_m must be > 0, got {p.e_radius[~(p.e_radius > 0)][0]}")
+        wall_mats = [pl.material for pl in self.planes] + [m.material for m in self.meshes]
+        table.require_pairs(p.e_material, list(p.e_material) + wall_mats)
+        if params.threads is not None:
+            numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
+        self.dt = resolve_timestep(params, p.e_radius, p.e_material, table)
+        self.gravity = np.array(params.gravity_m_s2, float)
+        self.skin = params.skin_m
+        self.history_mode = history_mode(params.contact)
+        self.clamp = params.contact.clamp_normal_force
+        self.time_s = 0.0
+        self.step_count = 0
+        self.n_rebuilds = 0
+        self._plane_arrays()
+        self._mesh = _concat_meshes(self.meshes)
+        self._face_normals = np.zeros((self._mesh.faces.shape[0], 3))
+        ne = p.n_elements
+        self.ex = np.empty((ne, 3))
+        integrate.place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, self.ex)
+        self.ef = np.zeros((ne, 3))
+        self.et = np.zeros((ne, 3))
+        self.disp2 = np.zeros(p.n_bodies)
+        S = meshmod.MAX_SLOTS
+        self.slot_key = np.full((ne, S), -1, np.int64)
+        self.slot_body = np.full((ne, S), -1, np.int64)
+        self.slot_hist = np.zeros((ne, S, 3))
+        self.slot_normal = np.zeros((ne, S, 3))
+        self.slot_force = np.zeros((ne, S, 3))
+        self.slot_torque = np.zeros((ne, S, 3))
+        self.plane_hist = np.zeros((ne, len(self.planes), 3))
+        if _restore is not None:
+            for k, v in _restore.items():
+                setattr(self, k, v)
+            self._update_mesh_world()
+            return
+        self.pair_start = np.zeros(ne + 1, np.int64)
+        self.pair_j = np.zeros(0, np.int64)
+        self.pair_hist = np.zeros((0, 3))
+        self._rebuild()
+        self._update_mesh_world()
+        self._rebuild_mesh_candidates()
+        self._forces()
+
+    # ------------------------------------------------------------------ set-up helpers
+    def _plane_arrays(self):
+        n = len(self.planes)
+        self.plane_point = np.array([pl.point for pl in self.planes], float).reshape(n, 3)
+        normals = np.array([pl.normal for pl in self.planes], float).reshape(n, 3)
+        if n and np.any(np.abs(np.linalg.norm(normals, axis=1) - 1.0) > 1e-9):
+            raise ConfigError("planes[].normal must be unit vectors")
+        self.plane_normal = normals
+        self.plane_vel = np.array([pl.velocity for pl in self.planes], float).reshape(n, 3)
+        self.plane_mat = np.array([pl.material for pl in self.planes], np.int64)
+
+    def _mesh_pose_arrays(self):
+        n = len(self.meshes)
+        pos = np.array([m.position for m in self.meshes], float).reshape(n, 3)
+        quat = np.array([m.orientation for m in self.meshes], float).reshape(n, 4)
+        vel = np.array([m.velocity for m in self.meshes], float).reshape(n, 3)
+        w = np.array([m.angular_velocity for m in self.meshes], float).reshape(n, 3)
+        mass = np.array([m.mass_kg for m in self.meshes], float)
+        mat = np.array([m.material for m in self.meshes], np.int64)
+        return pos, quat, vel, w, mass, mat
+
+    def _update_mesh_world(self):
+        if not self.meshes:
+            return
+        pos, quat, *_ = self._mesh_pose_arrays()
+        m = self._mesh
+        meshmod.world_vertices(m.local, m.vertex_body, pos, quat, m.world)
+        tri = m.world[m.faces]
+        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        self._face_normals = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+
+    def _mesh_displacement(self) -> float:
+        """Upper bound of any mesh vertex's displacement since the candidate build [m]."""
+        worst = 0.0
+        for m, (p0, q0) in zip(self.meshes, self._mesh_ref):
+            dq = abs(float(np.dot(q0, m.orientation)))
+            angle = 2.0 * math.acos(min(1.0, dq))
+            worst = max(worst, float(np.linalg.norm(m.position - p0)) + angle * m.geometry.bounding_radius())
+        return worst
+
+    # ------------------------------------------------------------------ neighbour lists
+    def _rebuild(self):
+        """Sort particles into cell order, rebuild the pair list, carry histories over."""
+        p = self.particles
+        order = neighbor.cell_order(p.x, 2.0 * float(p.e_radius.max()) + self.skin)
+        elem_order = p.permute(order)
+        for name in ("ex", "ef", "et", "plane_hist", "slot_key", "slot_body", "slot_hist",
+                     "slot_normal", "slot_force", "slot_torque"):
+            setattr(self, name, getattr(self, name)[elem_order])
+        self.disp2 = self.disp2[order]
+        old = (self.pair_start, self.pair_j, self.pair_hist)
+        ps, pj, ts, tp = neighbor.build_half_list(self.ex, p.e_radius, p.e_body, self.skin)
+        hist = np.zeros((pj.shape[0], 3))
+        if old[1].shape[0]:
+            neighbor.transfer_history(old[0], old[1], old[2], ps, pj, hist, elem_order)
+        self.pair_start, self.pair_j, self.trans_start, self.trans_pair = ps, pj, ts, tp
+        self.pair_hist = hist
+        self.pair_fj = np.zeros((pj.shape[0], 3))
+        self.pair_tj = np.zeros((pj.shape[0], 3))
+        self.ex_ref = self.ex.copy()
+        self.n_rebuilds += 1
+
+    def _rebuild_mesh_candidates(self):
+        p = self.particles
+        if self.meshes:
+            cs, ct, active = meshmod.build_candidates(self._mesh.world, self._mesh.faces, self.ex,
+                                                      p.e_radius, self.skin)
+        else:
+            cs, ct, active = np.zeros(p.n_elements + 1, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        inactive = np.ones(p.n_elements, bool)
+        inactive[active] = False
+        self.slot_key[inactive] = -1
+        self.slot_body[inactive] = -1
+        self.slot_force[inactive] = 0.0
+        self.slot_torque[inactive] = 0.0
+        self.cand_start, self.cand_tri, self.mesh_active = cs, ct, active
+        self._mesh_ref = [(m.position.copy(), m.orientation.copy()) for m in self.meshes]
+        self._mesh_ex_ref = self.ex_ref
+
+    # ------------------------------------------------------------------ the step
+    def _forces(self):
+        p, t = self.particles, self.table
+        forces.pair_and_plane_forces(
+            self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, p.inertia_min,
+            self.pair_start, self.pair_j, self.pair_hist, self.pair_fj, self.pair_tj,
+            self.plane_point, self.plane_normal, self.plane_vel, self.plane_mat, self.plane_hist,
+            t.E_star, t.G_star, t.beta, t.mu_s, t.mu_r, self.dt, self.history_mode, self.clamp,
+            self.ef, self.et)
+        if self.meshes and self.mesh_active.shape[0]:
+            pos, _, vel, w, mass, mat = self._mesh_pose_arrays()
+            m = self._mesh
+            meshmod.mesh_forces(
+                self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, p.inertia_min,
+                m.world, m.faces, m.face_edges, m.edges, m.tri_body, self._face_normals,
+                pos, vel, w, mass, mat, self.cand_start, self.cand_tri, self.mesh_active,
+                self.slot_key, self.slot_body, self.slot_hist, self.slot_normal, self.slot_force,
+                self.slot_torque, t.E_star, t.G_star, t.beta, t.mu_s, t.mu_r, self.dt,
+                self.history_mode, self.clamp, self.params.contact.rolling_torque_on_geometry,
+                self.ef, self.et)
+        forces.gather_partner_forces(self.trans_start, self.trans_pair, self.pair_fj, self.pair_tj,
+                                     self.ef, self.et)
+        if self.meshes:
+            wr = meshmod.mesh_wrenches(self.mesh_active, self.slot_body, self.slot_force,
+                                       self.slot_torque, len(self.meshes))
+            for k, mb in enumerate(self.meshes):
+                mb.force = wr[k, :3].copy()
+                mb.torque = wr[k, 3:].copy()
+
+    def _advance_kinematic_meshes(self):
+        for m in self.meshes:
+            if not m.kinematic:
+                continue
+            m.position = m.position + self.dt * m.velocity
+            out = np.empty(4)
+            integrate.quat_advance(m.orientation, m.angular_velocity[0], m.angular_velocity[1],
+                                   m.angular_velocity[2], self.dt, out)
+            m.orientation = out
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` time steps."""
+        p = self.particles
+        half_skin2 = (0.5 * self.skin) ** 2
+        for _ in range(n):
+            integrate.kick_drift(self.dt, self.gravity, p.x, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
+                                 p.inertia, p.is_sphere, p.elem_start, p.e_offset, self.ex,
+                                 self.ex_ref, self.disp2)
+            rebuilt = False
+            if self.disp2.max() > half_skin2:
+                self._rebuild()
+                rebuilt = True
+            if self.meshes:
+                self._advance_kinematic_meshes()
+                self._update_mesh_world()
+                if rebuilt or self._mesh_displacement() > 0.5 * self.skin:
+                    self._rebuild_mesh_candidates()
+            self._forces()
+            integrate.collect_and_kick(self.dt, self.gravity, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
+                                       p.inertia, p.is_sphere, p.elem_start, self.ef, self.et)
+            self.step_count += 1
+            self.time_s = self.step_count * self.dt
+        if not np.isfinite(p.x).all():
+            raise TimestepError(f"particle positions became non-finite at t = {self.time_s:.6g} s "
+                                f"(dt = {self.dt:.4g} s): the time step is unstable for this set-up")
+
+    def run(self, duration_s: float, *, progress: bool = True, log_every_s: float = 5.0,
+            observers=(), chunk_steps: int = 200) -> None:
+        """Advance by ``duration_s`` of simulated time, logging progress and calling
+        ``observer(sim)`` for each observer whose ``due(sim)`` is true after a chunk."""
+        n_total = int(round(duration_s / self.dt))
+        start_wall = last_log = time.perf_counter()
+        start_sim = self.time_s
+        done = 0
+        while done < n_total:
+            k = min(chunk_steps, n_total - done)
+            self.step(k)
+            done += k
+            for ob in observers:
+                if ob.due(self):
+                    ob(self)
+            now = time.perf_counter()
+            if progress and (now - last_log >= log_every_s or done == n_total):
+                last_log = now
+                wall = now - start_wall
+                sim = self.time_s - start_sim
+                log.info("t = %.4f s | %d/%d steps | %.0f steps/s | real-time factor %.3g | "
+                         "%d particles (%d spheres) | %d list builds",
+                         self.time_s, done, n_total, done / wall, sim / wall,
+                         self.particles.n_bodies, self.particles.n_elements, self.n_rebuilds)
+
+    # ------------------------------------------------------------------ diagnostics
+    def synchronized_kinetic_energy(self) -> float:
+        return self.particles.kinetic_energy()
+
+    def elastic_energy(self) -> float:
+        """Hertz normal strain energy of all particle-particle and plane contacts [J]
+        (2/5 F_n delta = 8/15 E* sqrt(R*) delta^(5/2)); tangential springs not included."""
+        p, t = self.particles, self.table
+        i = np.repeat(np.arange(p.n_elements), np.diff(self.pair_start))
+        j = self.pair_j
+        d = np.linalg.norm(self.ex[i] - self.ex[j], axis=1)
+        rs = p.e_radius[i] + p.e_radius[j]
+        delta = np.maximum(rs - d, 0.0)
+        Rs = p.e_radius[i] * p.e_radius[j] / rs
+        Es = t.E_star[p.e_material[i], p.e_material[j]]
+        energy = float((8.0 / 15.0 * Es * np.sqrt(Rs) * delta**2.5).sum())
+        for k in range(len(self.planes)):
+            dist = (self.ex - self.plane_point[k]) @ self.plane_normal[k]
+            delta = np.maximum(p.e_radius - dist, 0.0)
+            Es = t.E_star[p.e_material, self.plane_mat[k]]
+            energy += float((8.0 / 15.0 * Es * np.sqrt(p.e_radius) * delta**2.5).sum())
+        return energy
+
+    def potential_energy(self) -> float:
+        """Gravitational potential energy -m g . x [J]."""
+        p = self.particles
+        return float(-(p.mass * (p.x @ self.gravity)).sum())
+
+    def contact_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Body index pairs (unique) of particle-particle contacts now."""
+        p = self.particles
+        touching = np.zeros(self.pair_j.shape[0], np.bool_)
+        forces.touching_pairs(self.ex, p.e_radius, self.pair_start, self.pair_j, touching)
+        i = np.repeat(np.arange(p.n_elements), np.diff(self.pair_start))[touching]
+        j = self.pair_j[touching]
+        bi, bj = p.e_body[i], p.e_body[j]
+        pairs = np.unique(np.stack([np.minimum(bi, bj), np.maximum(bi, bj)], axis=1), axis=0)
+        return pairs[:, 0], pairs[:, 1]

@@ -1,0 +1,53 @@
+"""ament_python package that also installs with plain pip (ROS 2 wheels in the `ros` extra)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "screw_vehicle_sim"
+
+ROS_WHEELS = [
+    "ros-rclpy",
+    "ros-rmw-fastrtps-cpp",
+    "ros-std-msgs",
+    "ros-geometry-msgs",
+    "ros-sensor-msgs",
+    "ros-nav-msgs",
+    "ros-rosgraph-msgs",
+    "ros-diagnostic-msgs",
+]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "setuptools",
+        "numpy>=1.24",
+        "numba>=0.59",
+        "scipy>=1.10",
+        "trimesh>=4.0",
+        "pyyaml>=6.0",
+        "pydantic>=2.5",
+    ],
+    extras_require={
+        # On a ROS 2 machine colcon uses the system rclpy; elsewhere these wheels provide it.
+        "ros": ROS_WHEELS,
+        "test": ["pytest>=7", "meshio>=5.3"],
+    },
+    zip_safe=False,
+    maintainer="screw_vehicle_sim developers",
+    maintainer_email="dev@screw-vehicle-sim.invalid",
+    description="Screw-propelled vehicle in granular media: numba DEM + rigid-body craft behind a ROS 2 interface.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "screw-vehicle-sim = screw_vehicle_sim.cli:main",
+        ],
+    },
+)
