@@ -70,10 +70,11 @@ def omega_from_momentum(q, L, inertia):
 
 
 @njit(cache=True, parallel=True)
-def kick_drift(dt, gravity, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
+def kick_drift(dt, gravity, drag_rate, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
                elem_start, e_offset, ex, ex_ref, disp2):
     """Half kick with the current forces, full drift, new element positions.
 
+    ``drag_rate`` [1/s] is a global viscous drag used only to quench a bed while it settles.
     ``disp2[b]`` gets the largest squared displacement of b's elements since ``ex_ref``
     (the positions at the last neighbour-list build).
     """
@@ -82,7 +83,7 @@ def kick_drift(dt, gravity, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sph
     for b in prange(bx.shape[0]):
         inv_m = 1.0 / b_mass[b]
         for a in range(3):
-            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a])
+            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a] - drag_rate * bv[b, a])
             bx[b, a] += dt * bv[b, a]
         if b_sphere[b]:
             inv_i = 1.0 / b_inertia[b, 0]
@@ -117,7 +118,7 @@ def kick_drift(dt, gravity, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sph
 
 
 @njit(cache=True, parallel=True)
-def collect_and_kick(dt, gravity, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
+def collect_and_kick(dt, gravity, drag_rate, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
                      elem_start, ef, et):
     """Sum element forces into body forces ``bf``/``bt``, then the closing half kick."""
     h = 0.5 * dt
@@ -135,7 +136,7 @@ def collect_and_kick(dt, gravity, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_s
         bt[b, 0], bt[b, 1], bt[b, 2] = tx, ty, tz
         inv_m = 1.0 / b_mass[b]
         for a in range(3):
-            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a])
+            bv[b, a] += h * (bf[b, a] * inv_m + gravity[a] - drag_rate * bv[b, a])
         if b_sphere[b]:
             inv_i = 1.0 / b_inertia[b, 0]
             for a in range(3):

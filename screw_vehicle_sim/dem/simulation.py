@@ -151,6 +151,7 @@ class DemSimulation:
         self.clamp = params.contact.clamp_normal_force
         self.time_s = 0.0
         self.step_count = 0
+        self.drag_rate = 0.0  # global viscous drag [1/s], for settling only
         self.n_rebuilds = 0
         self._plane_arrays()
         self._mesh = _concat_meshes(self.meshes)
@@ -305,7 +306,7 @@ class DemSimulation:
         p = self.particles
         half_skin2 = (0.5 * self.skin) ** 2
         for _ in range(n):
-            integrate.kick_drift(self.dt, self.gravity, p.x, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
+            integrate.kick_drift(self.dt, self.gravity, self.drag_rate, p.x, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                  p.inertia, p.is_sphere, p.elem_start, p.e_offset, self.ex,
                                  self.ex_ref, self.disp2)
             rebuilt = False
@@ -318,7 +319,7 @@ class DemSimulation:
                 if rebuilt or self._mesh_displacement() > 0.5 * self.skin:
                     self._rebuild_mesh_candidates()
             self._forces()
-            integrate.collect_and_kick(self.dt, self.gravity, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
+            integrate.collect_and_kick(self.dt, self.gravity, self.drag_rate, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                        p.inertia, p.is_sphere, p.elem_start, self.ef, self.et)
             self.step_count += 1
             self.time_s = self.step_count * self.dt

@@ -1,0 +1,355 @@
+"""Bed preparation: insert particles into a box, settle them, measure and cache the bed.
+
+Protocol (the same as the LAMMPS peer benchmark's ``in.settle.lmp``, so both codes settle
+alike): random sequential addition of non-overlapping particles into a loose column, then
+1. pour: free fall with restitution ``pour_restitution`` so no particle is thrown off,
+2. quench: plus global viscous drag (time constant ``drag_time_s``) until the mean kinetic
+   energy per particle falls below that of ``settle_speed_m_s``,
+3. relax: ``relax_steps`` with the real restitution and no drag.
+The settled bed is saved (``.npz``) under a name that hashes everything that shapes it, so
+later runs load it instead of settling again.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numba import njit
+from pydantic import Field, model_validator
+from scipy.spatial import cKDTree
+
+from ..config import Params
+from ..errors import ConfigError, StateFileError
+from .params import DemParams, MaterialsParams, MaterialTable, material_table
+from .particles import (ClumpTemplate, Particles, make_particles, random_quaternions,
+                        sample_diameters, sphere_template, two_sphere_clump)
+from .simulation import DemSimulation, box_planes
+
+log = logging.getLogger(__name__)
+BED_FORMAT = 1
+
+
+class ParticleShapeParams(Params):
+    """The bed's grains: the paper's are two overlapping spheres, aspect ratio 1.1."""
+
+    shape: Literal["sphere", "clump2"] = "clump2"
+    aspect_ratio: float = Field(default=1.1, ge=1.0, lt=2.0)
+    mean_diameter_m: float = Field(default=2.0e-3, gt=0.0, le=0.1)  # volume-equivalent
+    diameter_std_m: float = Field(default=1.0e-4, ge=0.0)
+    truncate_sigma: float = Field(default=3.0, gt=0.0, le=5.0)
+    material: str = "glass"
+
+    @model_validator(mode="after")
+    def _positive_sizes(self):
+        if self.mean_diameter_m - self.truncate_sigma * self.diameter_std_m <= 0:
+            raise ValueError("particles: mean_diameter_m - truncate_sigma * diameter_std_m must be > 0 "
+                             f"(got {self.mean_diameter_m} - {self.truncate_sigma} * {self.diameter_std_m})")
+        return self
+
+    def template(self) -> ClumpTemplate:
+        return sphere_template() if self.shape == "sphere" else two_sphere_clump(self.aspect_ratio)
+
+
+class SettleParams(Params):
+    insertion_packing: float = Field(default=0.30, gt=0.0, le=0.40)
+    pour_restitution: float = Field(default=0.3, gt=0.0, le=1.0)
+    drag_time_s: float = Field(default=0.01, gt=0.0)
+    settle_speed_m_s: float = Field(default=2.0e-3, gt=0.0)
+    relax_steps: int = Field(default=4000, ge=0)
+    max_time_s: float = Field(default=5.0, gt=0.0)
+
+
+class BedParams(Params):
+    """A box of grains: footprint length x width, filled to about ``depth_m`` when settled."""
+
+    length_m: float = Field(gt=0.0, le=10.0)  # along x
+    width_m: float = Field(gt=0.0, le=10.0)  # along y
+    depth_m: float = Field(gt=0.0, le=10.0)
+    n_particles: int | None = Field(default=None, ge=1, le=10_000_000)  # overrides depth_m
+    expected_packing: float = Field(default=0.60, gt=0.3, lt=0.75)  # to size n from depth
+    wall_material: str = "glass"
+    seed: int = 12345
+    particles: ParticleShapeParams = ParticleShapeParams()
+    settle: SettleParams = SettleParams()
+    dem: DemParams = DemParams()
+
+
+class BedConfig(Params):
+    """config/bed*.yaml: the bed, plus where the materials come from."""
+
+    materials_file: str = "materials"
+    bed: BedParams
+    cache_dir: str | None = None
+
+
+@dataclass
+class BedStats:
+    packing_fraction: float
+    coordination_number: float
+    surface_height_m: float
+    n_particles: int
+    n_sampled: int
+
+    def as_dict(self):
+        return dict(self.__dict__)
+
+
+@dataclass
+class SettledBed:
+    particles: Particles
+    box_lo: np.ndarray
+    box_hi: np.ndarray
+    stats: BedStats
+    params: BedParams
+    path: Path | None = None
+
+
+def particle_count(bed: BedParams) -> int:
+    if bed.n_particles is not None:
+        return bed.n_particles
+    d = bed.particles.mean_diameter_m
+    v = math.pi / 6.0 * (d**3 + 3.0 * d * bed.particles.diameter_std_m**2)  # E[d^3]
+    return max(1, int(round(bed.expected_packing * bed.length_m * bed.width_m * bed.depth_m / v)))
+
+
+@njit(cache=True)
+def _rsa(bound_r, lo, hi, seed, max_tries):
+    """Random sequential addition of spheres of bounding radii ``bound_r`` in [lo, hi]."""
+    np.random.seed(seed)
+    n = bound_r.shape[0]
+    cell = 2.0 * bound_r.max()
+    dims = np.empty(3, np.int64)
+    for a in range(3):
+        dims[a] = max(1, int((hi[a] - lo[a]) / cell) + 1)
+    head = np.full(dims[0] * dims[1] * dims[2], -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    pos = np.empty((n, 3))
+    tries = 0
+    for i in range(n):
+        r = bound_r[i]
+        while True:
+            tries += 1
+            if tries > max_tries:
+                return pos[:i]
+            x = lo[0] + r + np.random.random() * (hi[0] - lo[0] - 2 * r)
+            y = lo[1] + r + np.random.random() * (hi[1] - lo[1] - 2 * r)
+            z = lo[2] + r + np.random.random() * (hi[2] - lo[2] - 2 * r)
+            cx = min(int((x - lo[0]) / cell), dims[0] - 1)
+            cy = min(int((y - lo[1]) / cell), dims[1] - 1)
+            cz = min(int((z - lo[2]) / cell), dims[2] - 1)
+            ok = True
+            for a in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                for b in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                    for c in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                        j = head[(c * dims[1] + b) * dims[0] + a]
+                        while j >= 0 and ok:
+                            dx, dy, dz = x - pos[j, 0], y - pos[j, 1], z - pos[j, 2]
+                            if dx * dx + dy * dy + dz * dz < (r + bound_r[j]) ** 2:
+                                ok = False
+                            j = nxt[j]
+            if ok:
+                pos[i, 0], pos[i, 1], pos[i, 2] = x, y, z
+                k = (cz * dims[1] + cy) * dims[0] + cx
+                nxt[i] = head[k]
+                head[k] = i
+                break
+    return pos
+
+
+def insert_particles(bed: BedParams, table: MaterialTable) -> Particles:
+    """Loose random column of non-overlapping particles over the bed's footprint."""
+    rng = np.random.default_rng(bed.seed)
+    shape = bed.particles
+    template = shape.template()
+    n = particle_count(bed)
+    diam = sample_diameters(n, shape.mean_diameter_m, shape.diameter_std_m, rng, shape.truncate_sigma)
+    bound_unit = float((np.linalg.norm(template.offsets, axis=1) + template.radii).max())
+    bound_r = bound_unit * diam
+    bound_volume = 4.0 / 3.0 * math.pi * float((bound_r**3).sum())  # RSA packs bounding spheres
+    height = bound_volume / (bed.settle.insertion_packing * bed.length_m * bed.width_m)
+    lo = np.array([0.0, 0.0, 0.0])
+    hi = np.array([bed.length_m, bed.width_m, height + 2 * bound_r.max()])
+    if np.any(hi[:2] < 2 * bound_r.max()):
+        raise ConfigError(f"bed.length_m/width_m must exceed one particle ({2 * bound_r.max():.4g} m)")
+    pos = _rsa(bound_r, lo, hi, bed.seed, 2000 * n)
+    if pos.shape[0] < n:
+        raise ConfigError(f"bed.settle.insertion_packing = {bed.settle.insertion_packing} is too dense: "
+                          f"placed {pos.shape[0]} of {n} particles; lower it (allowed (0, 0.40])")
+    q = None if template.is_sphere else random_quaternions(n, rng)
+    return make_particles(template, diam, table.density[table.index(shape.material)], pos,
+                          material=table.index(shape.material), orientations=q)
+
+
+def _with_restitution(table: MaterialTable, e: float) -> MaterialTable:
+    from dataclasses import replace
+
+    from .contact import damping_beta
+
+    beta = np.where(np.isnan(table.beta), np.nan, damping_beta(e))
+    return replace(table, beta=beta)
+
+
+def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress: bool = True) -> DemSimulation:
+    """Pour, quench and relax (module docstring); returns the simulation at rest."""
+    wall = table.index(bed.wall_material)
+    lo = np.zeros(3)
+    hi = np.array([bed.length_m, bed.width_m, np.inf])
+    planes = box_planes(lo, hi, wall)
+    s = bed.settle
+    sim = DemSimulation(particles, _with_restitution(table, s.pour_restitution), bed.dem, planes=planes)
+    m_mean = float(particles.mass.mean())
+    ke_stop = 0.5 * m_mean * s.settle_speed_m_s**2
+    g = float(np.linalg.norm(sim.gravity))
+    top = float(particles.x[:, 2].max())
+    t_fall = math.sqrt(2.0 * top / g) if g > 0 else 0.0
+    t0 = time.perf_counter()
+    sim.run(1.15 * t_fall, progress=progress)
+    sim.drag_rate = 1.0 / s.drag_time_s
+    chunk = 500
+    while sim.time_s < s.max_time_s:
+        sim.step(chunk)
+        ke = sim.particles.kinetic_energy() / particles.n_bodies
+        if ke < ke_stop:
+            break
+        if progress and time.perf_counter() - t0 > 5.0:
+            t0 = time.perf_counter()
+            log.info("settling: t = %.3f s, mean KE per particle %.3g J (stop below %.3g J), %d particles",
+                     sim.time_s, ke, ke_stop, particles.n_bodies)
+    else:
+        log.warning("settling stopped at max_time_s = %.3g s before KE fell below the threshold", s.max_time_s)
+    sim.drag_rate = 0.0
+    sim.table = table
+    sim.step(s.relax_steps)
+    return sim
+
+
+def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
+              resolution: int = 40) -> BedStats:
+    """Packing fraction and mean coordination number in the bed's interior.
+
+    The interior keeps ``margin_diameters`` mean diameters clear of the side walls, the floor
+    and the free surface (median height of the tops of the highest grains over a grid of
+    columns), so wall and surface layering do not bias either figure. The solid fraction
+    is the fraction of a regular grid of sample points that lies inside some element sphere
+    (exact for clumps, whose spheres overlap); the coordination number counts distinct
+    touching particles of the particles whose centre lies in the interior.
+    """
+    p = sim.particles
+    d = 2.0 * float(np.cbrt(p.volume.mean() * 3.0 / (4.0 * np.pi)))
+    top = sim.ex[:, 2] + p.e_radius
+    nx = max(1, int((box_hi[0] - box_lo[0]) / (2 * d)))
+    ny = max(1, int((box_hi[1] - box_lo[1]) / (2 * d)))
+    ix = np.clip(((sim.ex[:, 0] - box_lo[0]) / (box_hi[0] - box_lo[0]) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((sim.ex[:, 1] - box_lo[1]) / (box_hi[1] - box_lo[1]) * ny).astype(int), 0, ny - 1)
+    col_top = np.zeros(nx * ny)
+    np.maximum.at(col_top, ix * ny + iy, top)
+    surface = float(np.median(col_top[col_top > 0]))
+    m = margin_diameters * d
+    lo = np.array([box_lo[0] + m, box_lo[1] + m, box_lo[2] + m])
+    hi = np.array([box_hi[0] - m, box_hi[1] - m, surface - m])
+    if np.any(hi <= lo):
+        raise ConfigError("bed is too small to measure: its interior (3 diameters from walls, floor and "
+                          "surface) is empty; use a larger bed")
+    h = (hi - lo).max() / resolution
+    axes = [lo[a] + h * (np.arange(max(1, int((hi[a] - lo[a]) / h))) + 0.5) for a in range(3)]
+    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    tree = cKDTree(sim.ex)
+    rmax = float(p.e_radius.max())
+    inside = np.zeros(pts.shape[0], bool)
+    for k, nb in enumerate(tree.query_ball_point(pts, rmax)):
+        if nb:
+            nb = np.asarray(nb)
+            inside[k] = bool((((sim.ex[nb] - pts[k]) ** 2).sum(axis=1) <= p.e_radius[nb] ** 2).any())
+    phi = float(inside.mean())
+    bi, bj = sim.contact_pairs()
+    z = np.bincount(bi, minlength=p.n_bodies) + np.bincount(bj, minlength=p.n_bodies)
+    sel = np.all((p.x >= lo) & (p.x <= hi), axis=1)
+    cn = float(z[sel].mean()) if sel.any() else float("nan")
+    return BedStats(phi, cn, surface, p.n_bodies, int(sel.sum()))
+
+
+def bed_key(bed: BedParams, materials: MaterialsParams) -> str:
+    """Hash of everything that shapes the settled bed."""
+    used = {bed.particles.material, bed.wall_material}
+    blob = json.dumps({"format": BED_FORMAT, "bed": bed.model_dump(mode="json"),
+                       "materials": {k: v.model_dump(mode="json") for k, v in materials.materials.items() if k in used},
+                       "interactions": [i.model_dump(mode="json") for i in materials.interactions
+                                        if set(i.pair) <= used]}, sort_keys=True)
+    return hashlib.sha1(blob.encode()).hexdigest()[:12]
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("SCREW_VEHICLE_SIM_CACHE", Path.home() / ".cache" / "screw_vehicle_sim")) / "beds"
+
+
+def save_bed(bed: SettledBed, path: Path, key: str) -> Path:
+    p = bed.particles
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(
+        tmp, format=BED_FORMAT, key=key, params=bed.params.model_dump_json(),
+        stats=json.dumps(bed.stats.as_dict()), box_lo=bed.box_lo, box_hi=bed.box_hi,
+        **{f"p_{name}": getattr(p, name) for name in PARTICLE_FIELDS})
+    os.replace(tmp, path)
+    return path
+
+
+PARTICLE_FIELDS = ("x", "v", "w", "q", "L", "mass", "inertia", "is_sphere", "ids", "volume", "elem_start",
+                   "e_offset", "e_radius", "e_body", "e_material", "f", "t")
+
+
+def load_bed(path) -> SettledBed:
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if int(z["format"]) != BED_FORMAT:
+                raise StateFileError(f"{path}: bed format {int(z['format'])}, expected {BED_FORMAT}")
+            particles = Particles(**{name: z[f"p_{name}"].copy() for name in PARTICLE_FIELDS})
+            params = BedParams.model_validate_json(str(z["params"]))
+            stats = BedStats(**json.loads(str(z["stats"])))
+            return SettledBed(particles, z["box_lo"].copy(), z["box_hi"].copy(), stats, params, path)
+    except (OSError, KeyError, ValueError, EOFError) as exc:
+        if isinstance(exc, StateFileError):
+            raise
+        raise StateFileError(f"{path}: cannot read settled bed ({exc})") from None
+
+
+def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.PathLike | None = None,
+                progress: bool = True, force: bool = False) -> SettledBed:
+    """The settled bed for ``bed``: loaded from the cache, or inserted, settled and saved."""
+    key = bed_key(bed, materials)
+    cache = Path(cache_dir) if cache_dir else default_cache_dir()
+    path = cache / f"bed_{key}.npz"
+    if path.is_file() and not force:
+        try:
+            loaded = load_bed(path)
+            log.info("loaded settled bed %s (%d particles)", path, loaded.particles.n_bodies)
+            return loaded
+        except StateFileError as exc:
+            log.warning("%s; settling again", exc)
+    table = material_table(materials)
+    particles = insert_particles(bed, table)
+    log.info("settling %d particles (%d spheres) in a %.3g x %.3g m box", particles.n_bodies,
+             particles.n_elements, bed.length_m, bed.width_m)
+    sim = settle(particles, bed, table, progress=progress)
+    box_lo = np.zeros(3)
+    box_hi = np.array([bed.length_m, bed.width_m, float((sim.ex[:, 2] + sim.particles.e_radius).max())])
+    stats = bed_stats(sim, box_lo, box_hi)
+    p = sim.particles
+    p.v[:] = 0.0  # a bed at rest: the residual jitter (about settle_speed) is not kept
+    p.w[:] = 0.0
+    p.L[:] = 0.0
+    settled = SettledBed(p, box_lo, box_hi, stats, bed)
+    settled.path = save_bed(settled, path, key)
+    log.info("settled bed: packing fraction %.4f, coordination number %.3f (%d interior particles), "
+             "surface at %.4g m; saved %s", stats.packing_fraction, stats.coordination_number,
+             stats.n_sampled, stats.surface_height_m, path)
+    return settled
