@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 from ..config import Params
 from ..errors import ConfigError, StateFileError
 from .params import DemParams, MaterialsParams, MaterialTable, material_table
-from .particles import (ClumpTemplate, Particles, make_particles, random_quaternions,
+from .particles import (PARTICLE_FIELDS, ClumpTemplate, Particles, make_particles, random_quaternions,
                         sample_diameters, sphere_template, two_sphere_clump)
 from .simulation import DemSimulation, box_planes
 
@@ -300,10 +300,6 @@ def save_bed(bed: SettledBed, path: Path, key: str) -> Path:
         **{f"p_{name}": getattr(p, name) for name in PARTICLE_FIELDS})
     os.replace(tmp, path)
     return path
-
-
-PARTICLE_FIELDS = ("x", "v", "w", "q", "L", "mass", "inertia", "is_sphere", "ids", "volume", "elem_start",
-                   "e_offset", "e_radius", "e_body", "e_material", "f", "t")
 
 
 def load_bed(path) -> SettledBed:

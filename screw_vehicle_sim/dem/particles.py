@@ -106,6 +106,10 @@ def random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
     return q[:, [3, 0, 1, 2]]
 
 
+PARTICLE_FIELDS = ("x", "v", "w", "q", "L", "mass", "inertia", "is_sphere", "ids", "volume", "elem_start",
+                   "e_offset", "e_radius", "e_body", "e_material", "f", "t")
+
+
 @dataclass
 class Particles:
     """Body and element arrays of all particles (SI units). Mutable: the DEM state."""

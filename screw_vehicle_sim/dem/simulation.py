@@ -260,7 +260,6 @@ class DemSimulation:
         self.slot_torque[inactive] = 0.0
         self.cand_start, self.cand_tri, self.mesh_active = cs, ct, active
         self._mesh_ref = [(m.position.copy(), m.orientation.copy()) for m in self.meshes]
-        self._mesh_ex_ref = self.ex_ref
 
     # ------------------------------------------------------------------ the step
     def _forces(self):
