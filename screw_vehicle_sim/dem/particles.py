@@ -50,7 +50,10 @@ def union_mass_properties(offsets: np.ndarray, radii: np.ndarray, resolution: in
     lo = (offsets - radii[:, None]).min(axis=0)
     hi = (offsets + radii[:, None]).max(axis=0)
     h = (hi - lo).max() / resolution
-    axes = [lo[a] + h * (np.arange(int(np.ceil((hi[a] - lo[a]) / h))) + 0.5) for a in range(3)]
+    mid = 0.5 * (lo + hi)
+    counts = np.ceil((hi - lo) / h).astype(int)
+    # cells centred on the bounding box, so a symmetric shape gets a symmetric grid
+    axes = [mid[a] + h * (np.arange(counts[a]) - 0.5 * (counts[a] - 1)) for a in range(3)]
     X, Y, Z = np.meshgrid(*axes, indexing="ij")
     P = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
     inside = np.zeros(P.shape[0], dtype=bool)

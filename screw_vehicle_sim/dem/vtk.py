@@ -57,8 +57,9 @@ def _data_array(name: str, values, n_rows: int) -> str:
         vtk_type, dtype = "Int64", "<i8"
     else:
         raise ValueError(f"array {name!r}: dtype {values.dtype} is neither float nor integer")
-    components = 1 if values.ndim == 1 else values.shape[1]
-    return (f'<DataArray type="{vtk_type}" Name={quoteattr(name)} NumberOfComponents="{components}" '
+    # scalars leave NumberOfComponents at VTK's default of 1 (readers then keep them 1-D)
+    components = "" if values.ndim == 1 else f' NumberOfComponents="{values.shape[1]}"'
+    return (f'<DataArray type="{vtk_type}" Name={quoteattr(name)}{components} '
             f'format="binary">{_binary_block(values, dtype)}</DataArray>\n')
 
 
@@ -168,7 +169,7 @@ def particle_point_data(sim) -> dict:
     """Per-element arrays of the simulation's particles (copies; the state is not touched)."""
     p = sim.particles
     body = p.e_body
-    return {"id": p.ids[body], "velocity": p.v[body], "angular_velocity": p.w[body],
+    return {"id": p.ids[body], "velocity": p.v[body], "angular_velocity": p.w[:len(body)],
             "material": p.e_material, "force": p.f[body]}
 
 
