@@ -312,10 +312,10 @@ def load_bed(path) -> SettledBed:
             params = BedParams.model_validate_json(str(z["params"]))
             stats = BedStats(**json.loads(str(z["stats"])))
             return SettledBed(particles, z["box_lo"].copy(), z["box_hi"].copy(), stats, params, path)
-    except (OSError, KeyError, ValueError, EOFError) as exc:
-        if isinstance(exc, StateFileError):
-            raise
-        raise StateFileError(f"{path}: cannot read settled bed ({exc})") from None
+    except StateFileError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zip/npz/json errors of a truncated or foreign file
+        raise StateFileError(f"{path}: cannot read settled bed ({type(exc).__name__}: {exc})") from None
 
 
 def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.PathLike | None = None,

@@ -169,7 +169,7 @@ def particle_point_data(sim) -> dict:
     """Per-element arrays of the simulation's particles (copies; the state is not touched)."""
     p = sim.particles
     body = p.e_body
-    return {"id": p.ids[body], "velocity": p.v[body], "angular_velocity": p.w[:len(body)],
+    return {"id": p.ids[body], "velocity": p.v[body], "angular_velocity": p.w[body],
             "material": p.e_material, "force": p.f[body]}
 
 

@@ -1,0 +1,160 @@
+"""Benchmarks that print figures (never timed tests).
+
+    python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
+
+``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
+beads (spheres, Hertz-Mindlin, rolling friction, 5 frictional walls, dt 4.84e-6 s, skin
+0.4 mm), printed as ``dem N=... threads=... psps=...``, and, in the same run, the LAMMPS
+GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, so that our figure
+is quoted as a ratio measured on the same machine at the same time.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import re
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from .dem.params import ContactModelParams, DemParams, MaterialsParams, material_table
+from .dem.particles import make_particles, sphere_template
+from .dem.simulation import DemSimulation, box_planes
+
+LAMMPS_LINE = re.compile(r"^lammps N=(\d+) ranks=(\d+) threads=(\d+) psps=([0-9.e+-]+)")
+
+
+def glass_table():
+    """The peer benchmark's material (shared/bench/lammps/params.lmp)."""
+    return material_table(MaterialsParams(
+        materials={"glass": dict(youngs_modulus_pa=7.0e7, poisson=0.24, density_kg_m3=2500.0)},
+        interactions=[dict(pair=("glass", "glass"), restitution=0.97, static_friction=0.16,
+                           rolling_friction=2.5e-5)]))
+
+
+def find_lammps_dir() -> Path | None:
+    for base in [Path.cwd(), *Path.cwd().parents, Path(__file__).resolve().parent.parent,
+                 *Path(__file__).resolve().parents]:
+        for cand in (base / "shared" / "bench" / "lammps", base / ".." / "shared" / "bench" / "lammps"):
+            if (cand / "run.sh").is_file():
+                return cand.resolve()
+    return None
+
+
+def run_lammps(lammps_dir: Path, sizes, repeats: int, work: str) -> dict:
+    """Run the peer script (it settles and caches its beds); {(N, ranks): psps}."""
+    env = dict(os.environ, CASES="r1 r2", REPEATS=str(repeats), WORK=work)
+    proc = subprocess.run(["bash", str(lammps_dir / "run.sh"), *map(str, sizes)], env=env,
+                          capture_output=True, text=True)
+    out = {}
+    for line in proc.stdout.splitlines():
+        m = LAMMPS_LINE.match(line)
+        if m:
+            print(line, flush=True)
+            out[(int(m.group(1)), int(m.group(2)))] = float(m.group(4))
+    if proc.returncode != 0:
+        print(f"# lammps run.sh failed (exit {proc.returncode}): {proc.stderr[-2000:]}", file=sys.stderr)
+    return out
+
+
+def load_bed_file(path: str):
+    from .dem.lammps_data import read_lammps_sphere_data
+
+    d = read_lammps_sphere_data(path)
+    p = make_particles(sphere_template(), d["diameter_m"], 2500.0, d["x"])
+    p.v[:] = d["v"]
+    p.w[:] = d["w"]
+    return p, d["box"]["x"][1]
+
+
+def own_bed(n: int):
+    """A bed of n spheres settled by our DEM like the peer's (as high as wide), cached."""
+    from .dem.bed import BedParams, ParticleShapeParams, prepare_bed
+
+    side = float(np.cbrt(n * np.pi / 6 * 8e-9 / 0.6))
+    bed = BedParams(length_m=side, width_m=side, depth_m=side, n_particles=n,
+                    particles=ParticleShapeParams(shape="sphere"),
+                    dem=DemParams(timestep_s=4.84e-6, skin_m=0.4e-3))
+    mats = MaterialsParams(materials={"glass": dict(youngs_modulus_pa=7.0e7, poisson=0.24, density_kg_m3=2500.0)},
+                           interactions=[dict(pair=("glass", "glass"), restitution=0.97, static_friction=0.16,
+                                              rolling_friction=2.5e-5)])
+    prepare_bed(bed, mats)  # settle (or find in the cache) once, before any timing
+
+    def load():
+        b = prepare_bed(bed, mats, progress=False)
+        return b.particles, side
+
+    return load
+
+
+def time_dem(particles, side: float, threads: int, steps: int, warm: int) -> tuple[float, DemSimulation]:
+    numba.set_num_threads(threads)
+    params = DemParams(timestep_s=4.84e-6, skin_m=0.4e-3, contact=ContactModelParams())
+    sim = DemSimulation(particles, glass_table(), params, planes=box_planes((0, 0, 0), (side, side, 1.0), 0))
+    sim.step(warm)  # compiles (first time only) and builds tangential histories, as LAMMPS's warm-up
+    t0 = time.perf_counter()
+    sim.step(steps)
+    return particles.n_bodies * steps / (time.perf_counter() - t0), sim
+
+
+def bench_dem(args) -> None:
+    lammps_dir = None if args.no_lammps else (Path(args.lammps_dir) if args.lammps_dir else find_lammps_dir())
+    print(f"# numba {numba.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus, "
+          f"NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}", flush=True)
+    peer = {}
+    if lammps_dir is not None:
+        print(f"# running the LAMMPS peer benchmark in {lammps_dir} (settles its beds on first use)", flush=True)
+        peer = run_lammps(lammps_dir, args.sizes, args.repeats, args.work)
+    for n in args.sizes:
+        beds = sorted(glob.glob(os.path.join(args.work, f"bed_{n}_*.data")))
+        if beds:
+            source = f"LAMMPS bed {beds[-1]}"
+            load = lambda: load_bed_file(beds[-1])  # noqa: E731
+        else:
+            source = "our own settled bed (no LAMMPS bed found)"
+            load = own_bed(n)
+        print(f"# N={n}: {source}", flush=True)
+        for th in args.threads:
+            rates, sim = [], None
+            for _ in range(args.repeats):
+                particles, side = load()
+                rate, sim = time_dem(particles, side, th, args.steps, args.warm)
+                rates.append(rate)
+            med = statistics.median(rates)
+            pairs = sim.pair_j.shape[0] / n
+            contacts = 2 * len(sim.contact_pairs()[0]) / n
+            ref = peer.get((n, th))
+            ratio = f" ratio_vs_lammps_{th}rank={med / ref:.3f}" if ref else ""
+            print(f"dem N={n} threads={th} psps={med:.4g} psps_min={min(rates):.4g} psps_max={max(rates):.4g} "
+                  f"reps={len(rates)} steps={args.steps} half_neighs/atom={pairs:.3f} "
+                  f"contacts/bead={contacts:.3f} list_builds={sim.n_rebuilds}{ratio}", flush=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    d = sub.add_parser("dem", help="DEM particle-steps per second vs LAMMPS GRANULAR")
+    d.add_argument("--sizes", type=int, nargs="+", default=[10000, 50000])
+    d.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    d.add_argument("--steps", type=int, default=2000)
+    d.add_argument("--warm", type=int, default=200)
+    d.add_argument("--repeats", type=int, default=3)
+    d.add_argument("--no-lammps", action="store_true", help="only our DEM (on beds settled before)")
+    d.add_argument("--lammps-dir", help="folder of the peer's run.sh (default: shared/bench/lammps found upwards)")
+    d.add_argument("--work", default=os.environ.get("WORK", "/tmp/lammps_bench"),
+                   help="the peer's scratch folder holding bed_N_<hash>.data (run.sh's WORK)")
+    args = ap.parse_args(argv)
+    if args.what == "dem":
+        bench_dem(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

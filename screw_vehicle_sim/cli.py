@@ -1,0 +1,68 @@
+"""The command line: ``screw-vehicle-sim VERB ...`` (a thin adapter over the library)."""
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from .errors import ScrewSimError
+
+
+def _prepare_bed(args) -> int:
+    from .config import load
+    from .dem.bed import BedConfig, prepare_bed
+    from .dem.params import MaterialsParams
+
+    cfg = load(BedConfig, args.config)
+    materials = load(MaterialsParams, cfg.materials_file)
+    bed = prepare_bed(cfg.bed, materials, cache_dir=args.cache_dir or cfg.cache_dir, force=args.force)
+    s = bed.stats
+    print(f"bed {args.config}: {s.n_particles} particles, packing fraction {s.packing_fraction:.4f}, "
+          f"mean coordination number {s.coordination_number:.3f} ({s.n_sampled} interior particles), "
+          f"surface at {s.surface_height_m * 1e3:.2f} mm")
+    print(f"saved: {bed.path}")
+    if args.vtk:
+        from .dem.simulation import DemSimulation, box_planes
+        from .dem.params import material_table
+        from .dem.vtk import VtkOutput
+
+        table = material_table(materials)
+        sim = DemSimulation(bed.particles, table, cfg.bed.dem,
+                            planes=box_planes(bed.box_lo, bed.box_hi, table.index(cfg.bed.wall_material)))
+        out = VtkOutput(args.vtk, interval_s=1.0)
+        out(sim)
+        print(f"ParaView files: {args.vtk}")
+    return 0
+
+
+def _bench(args) -> int:
+    from . import bench
+
+    return bench.main(args.rest)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="screw-vehicle-sim", description="Screw-propelled vehicle in granular media.")
+    ap.add_argument("-q", "--quiet", action="store_true", help="warnings only (no progress lines)")
+    sub = ap.add_subparsers(dest="verb", required=True)
+    b = sub.add_parser("prepare-bed", help="settle a bed of grains (or load it from the cache) and report it")
+    b.add_argument("--config", default="bed", help="bed config: a name in config/ or a path (default: bed)")
+    b.add_argument("--cache-dir", help="where settled beds are kept (default ~/.cache/screw_vehicle_sim/beds)")
+    b.add_argument("--force", action="store_true", help="settle again even if a cached bed exists")
+    b.add_argument("--vtk", metavar="DIR", help="also write the settled bed for ParaView into DIR")
+    b.set_defaults(func=_prepare_bed)
+    be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
+    be.add_argument("rest", nargs=argparse.REMAINDER)
+    be.set_defaults(func=_bench)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except ScrewSimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""Bad input gets a clear error naming the field and its allowed range."""
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.config import validate
+from screw_vehicle_sim.dem.bed import BedParams
+from screw_vehicle_sim.dem.params import DemParams, MaterialsParams
+from screw_vehicle_sim.dem.particles import make_particles, sphere_template
+from screw_vehicle_sim.dem.simulation import DemSimulation
+from screw_vehicle_sim.errors import ConfigError, TimestepError
+
+from .helpers import GLASS, params, spheres, table
+
+
+def _materials(**interaction):
+    inter = dict(pair=["glass", "glass"], restitution=0.5, static_friction=0.3, rolling_friction=0.0)
+    inter.update(interaction)
+    return dict(materials={"glass": GLASS}, interactions=[inter])
+
+
+def test_negative_radius():
+    with pytest.raises(ValueError, match=r"particles.diameter_m must be > 0"):
+        make_particles(sphere_template(), np.array([2e-3, -1e-3]), 2500.0, np.zeros((2, 3)))
+    with pytest.raises(ConfigError, match=r"bed.particles.mean_diameter_m: Input should be greater than 0"):
+        validate(BedParams, dict(length_m=0.1, width_m=0.1, depth_m=0.1, particles=dict(mean_diameter_m=-2e-3)),
+                 root="bed")
+
+
+@pytest.mark.parametrize("value, bound", [(2.5, "less than or equal to 2"), (-0.1, "greater than or equal to 0")])
+def test_friction_out_of_range(value, bound):
+    with pytest.raises(ConfigError, match=rf"materials.interactions.0.static_friction: Input should be {bound}"):
+        validate(MaterialsParams, _materials(static_friction=value), root="materials")
+
+
+def test_restitution_and_unknown_key_and_unknown_material():
+    with pytest.raises(ConfigError, match=r"interactions.0.restitution: Input should be greater than 0"):
+        validate(MaterialsParams, _materials(restitution=0.0))
+    with pytest.raises(ConfigError, match=r"interactions.0.static_fricton: Extra inputs are not permitted"):
+        validate(MaterialsParams, _materials(static_fricton=0.3))
+    with pytest.raises(ConfigError, match=r"unknown material 'steel'"):
+        validate(MaterialsParams, _materials(pair=["glass", "steel"]))
+
+
+def test_unstable_timestep_names_both_numbers():
+    p = spheres([[0, 0, 0]])
+    with pytest.raises(TimestepError) as err:
+        DemSimulation(p, table(), params(dt=2e-5))
+    msg = str(err.value)
+    assert "dem.timestep_s = 2e-05 s exceeds the stable limit 1.291e-05 s" in msg
+    assert "Rayleigh time 3.229e-05 s" in msg
+
+
+def test_default_timestep_is_the_rayleigh_fraction():
+    sim = DemSimulation(spheres([[0, 0, 0]]), table(), params())
+    assert sim.dt == pytest.approx(0.15 * 3.229e-5, rel=1e-3)
+
+
+def test_missing_interaction_for_a_pair_that_can_touch():
+    from screw_vehicle_sim.dem.params import material_table
+    from screw_vehicle_sim.dem.simulation import Plane
+
+    t = material_table(validate(MaterialsParams, dict(materials={"glass": GLASS, "abs": GLASS}, interactions=[
+        dict(pair=["glass", "glass"], restitution=0.5, static_friction=0.3, rolling_friction=0.0)])))
+    with pytest.raises(ConfigError, match=r"no entry for pair \[glass, abs\]"):
+        DemSimulation(spheres([[0, 0, 0]]), t, DemParams(), planes=[Plane((0, 0, -1), (0, 0, 1), 1)])

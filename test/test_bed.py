@@ -1,0 +1,71 @@
+"""A settled bed of the paper's glass grains: packing, coordination, caching, progress."""
+import logging
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.config import load
+from screw_vehicle_sim.dem.bed import BedConfig, load_bed, prepare_bed
+from screw_vehicle_sim.dem.params import MaterialsParams
+from screw_vehicle_sim.errors import StateFileError
+
+
+@pytest.fixture(scope="module")
+def small_bed(tmp_path_factory):
+    cfg = load(BedConfig, "bed_small")
+    materials = load(MaterialsParams, cfg.materials_file)
+    cache = tmp_path_factory.mktemp("beds")
+    logger = logging.getLogger("screw_vehicle_sim")
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
+    try:
+        bed = prepare_bed(cfg.bed, materials, cache_dir=cache)
+    finally:
+        logger.removeHandler(handler)
+    return cfg, materials, cache, bed, [r.getMessage() for r in records]
+
+
+def test_packing_fraction_and_coordination_of_the_paper_grains(small_bed):
+    cfg, _, _, bed, _ = small_bed
+    s = bed.stats
+    print(f"\nbed_small: {s.n_particles} clumps, packing fraction {s.packing_fraction:.4f}, "
+          f"coordination {s.coordination_number:.3f} over {s.n_sampled} interior grains")
+    assert cfg.bed.particles.shape == "clump2" and cfg.bed.particles.aspect_ratio == 1.1
+    assert bed.particles.n_elements == 2 * bed.particles.n_bodies
+    assert s.n_sampled > 300
+    assert 0.58 <= s.packing_fraction <= 0.66
+    assert 4.5 <= s.coordination_number <= 7.0
+
+
+def test_grain_sizes_follow_the_truncated_normal(small_bed):
+    _, _, _, bed, _ = small_bed
+    d = np.cbrt(6 * bed.particles.volume / np.pi)
+    assert d.mean() == pytest.approx(2e-3, rel=0.01)
+    assert d.std() == pytest.approx(1e-4, rel=0.15)
+    assert d.min() >= 2e-3 - 3e-4 and d.max() <= 2e-3 + 3e-4
+
+
+def test_settled_bed_is_saved_and_reused(small_bed):
+    cfg, materials, cache, bed, _ = small_bed
+    again = prepare_bed(cfg.bed, materials, cache_dir=cache)
+    assert again.path == bed.path
+    assert np.array_equal(again.particles.x, bed.particles.x)
+    assert again.stats == bed.stats
+
+
+def test_settling_shows_progress(small_bed):
+    *_, messages = small_bed
+    lines = [m for m in messages if "real-time factor" in m]
+    assert lines and "particles" in lines[-1] and "steps/s" in lines[-1]
+
+
+def test_truncated_bed_file_is_reported(small_bed, tmp_path):
+    *_, bed, _ = small_bed
+    data = bed.path.read_bytes()
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(data[: len(data) // 3])
+    with pytest.raises(StateFileError, match="broken.npz"):
+        load_bed(broken)
