@@ -15,22 +15,27 @@ def _prepare_bed(args) -> int:
 
     cfg = load(BedConfig, args.config)
     materials = load(MaterialsParams, cfg.materials_file)
-    bed = prepare_bed(cfg.bed, materials, cache_dir=args.cache_dir or cfg.cache_dir, force=args.force)
+    observers = []
+    if args.vtk and args.vtk_interval:
+        from .dem.vtk import VtkOutput
+
+        observers.append(VtkOutput(args.vtk, interval_s=args.vtk_interval, prefix="settling"))
+    bed = prepare_bed(cfg.bed, materials, cache_dir=args.cache_dir or cfg.cache_dir, force=args.force,
+                      observers=observers)
     s = bed.stats
     print(f"bed {args.config}: {s.n_particles} particles, packing fraction {s.packing_fraction:.4f}, "
           f"mean coordination number {s.coordination_number:.3f} ({s.n_sampled} interior particles), "
           f"surface at {s.surface_height_m * 1e3:.2f} mm")
     print(f"saved: {bed.path}")
     if args.vtk:
-        from .dem.simulation import DemSimulation, box_planes
         from .dem.params import material_table
+        from .dem.simulation import DemSimulation, box_planes
         from .dem.vtk import VtkOutput
 
         table = material_table(materials)
         sim = DemSimulation(bed.particles, table, cfg.bed.dem,
                             planes=box_planes(bed.box_lo, bed.box_hi, table.index(cfg.bed.wall_material)))
-        out = VtkOutput(args.vtk, interval_s=1.0)
-        out(sim)
+        VtkOutput(args.vtk, interval_s=1.0, prefix="bed")(sim)
         print(f"ParaView files: {args.vtk}")
     return 0
 
@@ -50,6 +55,8 @@ def main(argv=None) -> int:
     b.add_argument("--cache-dir", help="where settled beds are kept (default ~/.cache/screw_vehicle_sim/beds)")
     b.add_argument("--force", action="store_true", help="settle again even if a cached bed exists")
     b.add_argument("--vtk", metavar="DIR", help="also write the settled bed for ParaView into DIR")
+    b.add_argument("--vtk-interval", type=float, metavar="S",
+                   help="with --vtk, also write the settling every S seconds of simulated time")
     b.set_defaults(func=_prepare_bed)
     be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
     be.add_argument("rest", nargs=argparse.REMAINDER)

@@ -197,8 +197,11 @@ def _with_restitution(table: MaterialTable, e: float) -> MaterialTable:
     return replace(table, beta=beta)
 
 
-def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress: bool = True) -> DemSimulation:
-    """Pour, quench and relax (module docstring); returns the simulation at rest."""
+def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress: bool = True,
+           observers=()) -> DemSimulation:
+    """Pour, quench and relax (module docstring); returns the simulation at rest.
+
+    ``observers`` (e.g. ``vtk.VtkOutput``) are called as in ``DemSimulation.run``."""
     wall = table.index(bed.wall_material)
     lo = np.zeros(3)
     hi = np.array([bed.length_m, bed.width_m, np.inf])
@@ -211,11 +214,11 @@ def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress:
     top = float(particles.x[:, 2].max())
     t_fall = math.sqrt(2.0 * top / g) if g > 0 else 0.0
     t0 = time.perf_counter()
-    sim.run(1.15 * t_fall, progress=progress)
+    sim.run(1.15 * t_fall, progress=progress, observers=observers)
     sim.drag_rate = 1.0 / s.drag_time_s
     chunk = 500
     while sim.time_s < s.max_time_s:
-        sim.step(chunk)
+        sim.run(chunk * sim.dt, progress=False, observers=observers)
         ke = sim.particles.kinetic_energy() / particles.n_bodies
         if ke < ke_stop:
             break
@@ -227,7 +230,7 @@ def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress:
         log.warning("settling stopped at max_time_s = %.3g s before KE fell below the threshold", s.max_time_s)
     sim.drag_rate = 0.0
     sim.table = table
-    sim.step(s.relax_steps)
+    sim.run(s.relax_steps * sim.dt, progress=False, observers=observers)
     return sim
 
 
@@ -319,8 +322,10 @@ def load_bed(path) -> SettledBed:
 
 
 def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.PathLike | None = None,
-                progress: bool = True, force: bool = False) -> SettledBed:
-    """The settled bed for ``bed``: loaded from the cache, or inserted, settled and saved."""
+                progress: bool = True, force: bool = False, observers=()) -> SettledBed:
+    """The settled bed for ``bed``: loaded from the cache, or inserted, settled and saved.
+
+    ``observers`` see the settling (e.g. ``vtk.VtkOutput`` for a ParaView movie of it)."""
     key = bed_key(bed, materials)
     cache = Path(cache_dir) if cache_dir else default_cache_dir()
     path = cache / f"bed_{key}.npz"
@@ -335,7 +340,7 @@ def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.
     particles = insert_particles(bed, table)
     log.info("settling %d particles (%d spheres) in a %.3g x %.3g m box", particles.n_bodies,
              particles.n_elements, bed.length_m, bed.width_m)
-    sim = settle(particles, bed, table, progress=progress)
+    sim = settle(particles, bed, table, progress=progress, observers=observers)
     box_lo = np.zeros(3)
     box_hi = np.array([bed.length_m, bed.width_m, float((sim.ex[:, 2] + sim.particles.e_radius).max())])
     stats = bed_stats(sim, box_lo, box_hi)

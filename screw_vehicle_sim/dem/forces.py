@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from .contact import hertz_normal, mindlin_tangential, rolling_torque
@@ -85,7 +86,7 @@ def pair_and_plane_forces(ex, er, e_body, e_mat, bx, bv, bw, b_mass, b_inertia_m
     """
     n = ex.shape[0]
     n_planes = plane_point.shape[0]
-    zero3 = plane_vel[0] * 0.0 if n_planes > 0 else bv[0] * 0.0
+    zero3 = np.zeros(3)  # planes do not spin
     for i in prange(n):
         xi, yi, zi, ri = ex[i, 0], ex[i, 1], ex[i, 2], er[i]
         bi = e_body[i]

@@ -161,8 +161,9 @@ class Particles:
         counts = np.diff(self.elem_start)[order]
         new_start = np.zeros_like(self.elem_start)
         np.cumsum(counts, out=new_start[1:])
-        elem_order = np.concatenate([np.arange(self.elem_start[b], self.elem_start[b + 1]) for b in order]) \
-            if not self.is_sphere.all() else order.copy()
+        # element k of new body b is old element elem_start[order[b]] + (k - new_start[b])
+        within = np.arange(new_start[-1]) - np.repeat(new_start[:-1], counts)
+        elem_order = np.repeat(self.elem_start[:-1][order], counts) + within
         for name in ("x", "v", "w", "q", "L", "mass", "inertia", "is_sphere", "ids", "volume", "f", "t"):
             setattr(self, name, getattr(self, name)[order])
         self.elem_start = new_start

@@ -145,6 +145,9 @@ class DemSimulation:
         if params.threads is not None:
             numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
         self.dt = resolve_timestep(params, p.e_radius, p.e_material, table)
+        t_r, r_min = critical_timestep(p.e_radius, p.e_material, table)
+        log.debug("time step %.4g s = %.1f %% of the Rayleigh time %.4g s (smallest radius %.4g mm)",
+                  self.dt, 100 * self.dt / t_r, t_r, r_min * 1e3)
         self.gravity = np.array(params.gravity_m_s2, float)
         self.skin = params.skin_m
         self.history_mode = history_mode(params.contact)
@@ -352,9 +355,6 @@ class DemSimulation:
                          self.particles.n_bodies, self.particles.n_elements, self.n_rebuilds)
 
     # ------------------------------------------------------------------ diagnostics
-    def synchronized_kinetic_energy(self) -> float:
-        return self.particles.kinetic_energy()
-
     def elastic_energy(self) -> float:
         """Hertz normal strain energy of all particle-particle and plane contacts [J]
         (2/5 F_n delta = 8/15 E* sqrt(R*) delta^(5/2)); tangential springs not included."""
