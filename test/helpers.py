@@ -26,8 +26,9 @@ def spheres(positions, diameter=2e-3, velocities=None, density=2500.0):
     return p
 
 
-def params(dt=None, gravity=(0.0, 0.0, 0.0), skin=4e-4, **contact):
-    return DemParams(timestep_s=dt, gravity_m_s2=gravity, skin_m=skin, contact=ContactModelParams(**contact))
+def params(dt=None, gravity=(0.0, 0.0, 0.0), skin=4e-4, threads=None, **contact):
+    return DemParams(timestep_s=dt, gravity_m_s2=gravity, skin_m=skin, threads=threads,
+                     contact=ContactModelParams(**contact))
 
 
 def by_id(sim, field):

@@ -69,3 +69,23 @@ def test_truncated_bed_file_is_reported(small_bed, tmp_path):
     broken.write_bytes(data[: len(data) // 3])
     with pytest.raises(StateFileError, match="broken.npz"):
         load_bed(broken)
+
+
+def test_cli_prepare_bed_reports_the_cached_bed_and_writes_paraview_files(small_bed, tmp_path, capsys):
+    from screw_vehicle_sim.cli import main
+
+    *_, cache, bed, _ = small_bed
+    rc = main(["-q", "prepare-bed", "--config", "bed_small", "--cache-dir", str(cache), "--vtk", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert f"packing fraction {bed.stats.packing_fraction:.4f}" in out and str(bed.path) in out
+    assert (tmp_path / "bed_particles_000000.vtu").is_file() and (tmp_path / "bed_particles.pvd").is_file()
+
+
+def test_cli_reports_a_bad_config_by_field(tmp_path, capsys):
+    from screw_vehicle_sim.cli import main
+
+    bad = tmp_path / "bad_bed.yaml"
+    bad.write_text("bed: {length_m: 0.03, width_m: -0.03, depth_m: 0.02}\n")
+    assert main(["-q", "prepare-bed", "--config", str(bad)]) == 2
+    assert "bed.width_m: Input should be greater than 0" in capsys.readouterr().err

@@ -52,22 +52,20 @@ def test_cell_order_makes_neighbours_close_in_memory():
 
 
 def _run(threads):
-    numba.set_num_threads(threads)
     rng = np.random.default_rng(5)
     g = np.stack(np.meshgrid(np.arange(10), np.arange(10), np.arange(6), indexing="ij"), -1).reshape(-1, 3)
     p = spheres((g + 0.5) * 2.2e-3 + rng.uniform(-1e-4, 1e-4, g.shape), velocities=rng.normal(0, 0.1, g.shape))
-    sim = DemSimulation(p, table(restitution=0.5, friction=0.3, rolling=0.01), params(gravity=(0, 0, -9.81)),
+    sim = DemSimulation(p, table(restitution=0.5, friction=0.3, rolling=0.01), params(gravity=(0, 0, -9.81), threads=threads),
                         planes=box_planes((0, 0, 0), (0.022, 0.022, 1), 1))
     sim.step(3000)
+    assert numba.get_num_threads() == numba.config.NUMBA_NUM_THREADS  # the setting does not leak
     return sim
 
 
 def test_one_and_two_threads_give_identical_trajectories():
-    try:
-        one = _run(1)
-        two = _run(2)
-    finally:
-        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert numba.config.NUMBA_NUM_THREADS >= 2, "this machine offers one thread only"
+    one = _run(1)
+    two = _run(2)
     assert one.n_rebuilds > 1  # the list was rebuilt (and particles re-sorted) on the way
     for name in ("x", "v", "w", "f", "t", "ids"):
         assert np.array_equal(getattr(one.particles, name), getattr(two.particles, name)), name

@@ -27,6 +27,8 @@ log = logging.getLogger(__name__)
 
 # EDEM's normal range is 10-40 % of the Rayleigh time; above 40 % we refuse to run.
 MAX_RAYLEIGH_FRACTION = 0.4
+# Below this many elements a step runs on one thread unless DemParams.threads says otherwise.
+SMALL_SYSTEM_ELEMENTS = 1000
 
 
 @dataclass(frozen=True)
@@ -143,7 +145,9 @@ class DemSimulation:
         wall_mats = [pl.material for pl in self.planes] + [m.material for m in self.meshes]
         table.require_pairs(p.e_material, list(p.e_material) + wall_mats)
         if params.threads is not None:
-            numba.set_num_threads(min(params.threads, numba.config.NUMBA_NUM_THREADS))
+            self.threads = min(params.threads, numba.config.NUMBA_NUM_THREADS)
+        else:  # a parallel launch costs more than a whole step of a handful of particles
+            self.threads = 1 if p.n_elements < SMALL_SYSTEM_ELEMENTS else None
         self.dt = resolve_timestep(params, p.e_radius, p.e_material, table)
         t_r, r_min = critical_timestep(p.e_radius, p.e_material, table)
         log.debug("time step %.4g s = %.1f %% of the Rayleigh time %.4g s (smallest radius %.4g mm)",
@@ -304,7 +308,18 @@ class DemSimulation:
             m.orientation = out
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` time steps."""
+        """Advance ``n`` time steps (on ``params.threads`` threads if set, restored after)."""
+        if self.threads is None or self.threads == numba.get_num_threads():
+            self._steps(n)
+            return
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            self._steps(n)
+        finally:
+            numba.set_num_threads(previous)
+
+    def _steps(self, n: int) -> None:
         p = self.particles
         half_skin2 = (0.5 * self.skin) ** 2
         for _ in range(n):
