@@ -16,9 +16,7 @@ from numba import njit, prange
 
 
 @njit(cache=True)
-def quat_rotate(q, vx, vy, vz):
-    """Rotate vector v by unit quaternion q = (w, x, y, z)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
+def _rotate(w, x, y, z, vx, vy, vz):
     # t = 2 q_vec x v ; v' = v + w t + q_vec x t
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
@@ -29,15 +27,15 @@ def quat_rotate(q, vx, vy, vz):
 
 
 @njit(cache=True)
+def quat_rotate(q, vx, vy, vz):
+    """Rotate vector v by unit quaternion q = (w, x, y, z) (body -> world frame)."""
+    return _rotate(q[0], q[1], q[2], q[3], vx, vy, vz)
+
+
+@njit(cache=True)
 def quat_rotate_inverse(q, vx, vy, vz):
     """Rotate vector v by the conjugate of q (world -> body frame)."""
-    w, x, y, z = q[0], -q[1], -q[2], -q[3]
-    tx = 2.0 * (y * vz - z * vy)
-    ty = 2.0 * (z * vx - x * vz)
-    tz = 2.0 * (x * vy - y * vx)
-    return (vx + w * tx + (y * tz - z * ty),
-            vy + w * ty + (z * tx - x * tz),
-            vz + w * tz + (x * ty - y * tx))
+    return _rotate(q[0], -q[1], -q[2], -q[3], vx, vy, vz)
 
 
 @njit(cache=True)

@@ -30,7 +30,7 @@ from numba import njit, prange
 from ..errors import MeshError
 from .forces import contact_wrench
 from .integrate import quat_rotate
-from .neighbor import _bin, cell_index, grid_for
+from .neighbor import bin_by_cell, cell_index, grid_for, transpose_csr
 
 MAX_SLOTS = 6
 MAX_LOCAL = 32  # candidate contacts examined per element per step
@@ -229,23 +229,6 @@ def _scan_candidates(verts, faces, ex, er, skin, reach, origin, cell_size, dims,
             tri_start[t + 1] = k
 
 
-@njit(cache=True)
-def _to_element_major(tri_start, tri_elem, n_elem):
-    counts = np.zeros(n_elem + 1, np.int64)
-    for k in range(tri_elem.shape[0]):
-        counts[tri_elem[k] + 1] += 1
-    for i in range(n_elem):
-        counts[i + 1] += counts[i]
-    fill = counts[:-1].copy()
-    cand_tri = np.empty(tri_elem.shape[0], np.int64)
-    for t in range(tri_start.shape[0] - 1):
-        for k in range(tri_start[t], tri_start[t + 1]):
-            i = tri_elem[k]
-            cand_tri[fill[i]] = t
-            fill[i] += 1
-    return counts, cand_tri
-
-
 def build_candidates(verts_world, faces, ex, er, skin):
     """Element-major CSR of (element, triangle) pairs closer than r + skin."""
     n = ex.shape[0]
@@ -253,7 +236,7 @@ def build_candidates(verts_world, faces, ex, er, skin):
     origin, dims = grid_for(ex, cell_size)
     cells = np.empty(n, np.int64)
     cell_index(ex, origin, cell_size, dims, cells)
-    cell_start, cell_items = _bin(cells, int(np.prod(dims)))
+    cell_start, cell_items = bin_by_cell(cells, int(np.prod(dims)))
     reach = float(er.max()) + skin  # triangle bounding boxes grow by this much
     tri_start = np.zeros(faces.shape[0] + 1, np.int64)
     dummy = np.empty(0, np.int64)
@@ -263,7 +246,9 @@ def build_candidates(verts_world, faces, ex, er, skin):
     tri_elem = np.empty(tri_start[-1], np.int64)
     _scan_candidates(verts_world, faces, ex, er, skin, reach, origin, cell_size, dims, cell_start,
                      cell_items, tri_start, tri_elem, False)
-    cand_start, cand_tri = _to_element_major(tri_start, tri_elem, n)
+    # element-major: the transpose of the triangle-major list, entries mapped to their triangle
+    cand_start, entries = transpose_csr(tri_start, tri_elem, n)
+    cand_tri = np.repeat(np.arange(faces.shape[0], dtype=np.int64), np.diff(tri_start))[entries]
     active = np.nonzero(np.diff(cand_start))[0].astype(np.int64)
     return cand_start, cand_tri, active
 

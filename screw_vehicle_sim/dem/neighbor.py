@@ -50,20 +50,29 @@ def cell_order(positions: np.ndarray, cell_size: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def _bin(cells, n_cells):
-    """Counting sort of element indices by cell: (cell_start, cell_items)."""
-    counts = np.zeros(n_cells + 1, dtype=np.int64)
-    for i in range(cells.shape[0]):
-        counts[cells[i] + 1] += 1
-    for c in range(n_cells):
+def transpose_csr(row_start, cols, n_cols):
+    """Column-major view of a CSR list: for each column c, the entries k with cols[k] == c,
+    in row order. Returns (col_start, entries)."""
+    counts = np.zeros(n_cols + 1, dtype=np.int64)
+    for k in range(cols.shape[0]):
+        counts[cols[k] + 1] += 1
+    for c in range(n_cols):
         counts[c + 1] += counts[c]
     fill = counts[:-1].copy()
-    items = np.empty(cells.shape[0], dtype=np.int64)
-    for i in range(cells.shape[0]):
-        c = cells[i]
-        items[fill[c]] = i
-        fill[c] += 1
-    return counts, items
+    entries = np.empty(cols.shape[0], dtype=np.int64)
+    for r in range(row_start.shape[0] - 1):
+        for k in range(row_start[r], row_start[r + 1]):
+            c = cols[k]
+            entries[fill[c]] = k
+            fill[c] += 1
+    return counts, entries
+
+
+@njit(cache=True)
+def bin_by_cell(cells, n_cells):
+    """Counting sort of element indices by cell: (cell_start, cell_items)."""
+    one_row = np.array([0, cells.shape[0]], dtype=np.int64)
+    return transpose_csr(one_row, cells, n_cells)
 
 
 @njit(cache=True, parallel=True)
@@ -114,23 +123,6 @@ def _sort_rows(pair_start, pair_j):
         row.sort()
 
 
-@njit(cache=True)
-def _transpose(pair_start, pair_j, n):
-    counts = np.zeros(n + 1, dtype=np.int64)
-    for k in range(pair_j.shape[0]):
-        counts[pair_j[k] + 1] += 1
-    for i in range(n):
-        counts[i + 1] += counts[i]
-    fill = counts[:-1].copy()
-    trans = np.empty(pair_j.shape[0], dtype=np.int64)
-    for i in range(n):
-        for k in range(pair_start[i], pair_start[i + 1]):
-            j = pair_j[k]
-            trans[fill[j]] = k
-            fill[j] += 1
-    return counts, trans
-
-
 def build_half_list(positions, radii, body, skin):
     """Half neighbour list of elements (pairs of different bodies within r_i + r_j + skin).
 
@@ -141,7 +133,7 @@ def build_half_list(positions, radii, body, skin):
     origin, dims = grid_for(positions, cell_size)
     cells = np.empty(n, dtype=np.int64)
     cell_index(positions, origin, cell_size, dims, cells)
-    cell_start, cell_items = _bin(cells, int(np.prod(dims)))
+    cell_start, cell_items = bin_by_cell(cells, int(np.prod(dims)))
     pair_start = np.zeros(n + 1, dtype=np.int64)
     dummy = np.empty(0, dtype=np.int64)
     _scan_pairs(positions, radii, body, cells, dims, cell_start, cell_items, skin, pair_start, dummy, True)
@@ -149,7 +141,7 @@ def build_half_list(positions, radii, body, skin):
     pair_j = np.empty(pair_start[-1], dtype=np.int64)
     _scan_pairs(positions, radii, body, cells, dims, cell_start, cell_items, skin, pair_start, pair_j, False)
     _sort_rows(pair_start, pair_j)
-    trans_start, trans_pair = _transpose(pair_start, pair_j, n)
+    trans_start, trans_pair = transpose_csr(pair_start, pair_j, n)
     return pair_start, pair_j, trans_start, trans_pair
 
 
