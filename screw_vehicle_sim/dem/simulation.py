@@ -3,8 +3,8 @@
 One step (velocity Verlet):
   1. kick(dt/2) + drift(dt) of the particle bodies; kinematic meshes move with their velocity
   2. neighbour list rebuilt (and particles sorted into cell order) if any element moved more
-     than skin/2 since the last build; mesh candidates rebuilt then, or when a mesh moved
-     more than skin/2 since their build
+     than skin/2 since the last build; mesh candidates rebuilt then, or when particle and
+     mesh motion since their build could together have closed the skin
   3. contact forces: element pairs and planes, meshes, partner shares gathered
   4. body forces summed from elements, closing kick(dt/2); mesh wrenches summed
 """
@@ -252,7 +252,9 @@ class DemSimulation:
         self.ex_ref = self.ex.copy()
         self.n_rebuilds += 1
 
-    def _rebuild_mesh_candidates(self):
+    def _rebuild_mesh_candidates(self, particle_disp: float = 0.0):
+        """Mesh candidates from the current positions; ``particle_disp`` is how far particles
+        may have moved from the neighbour list's reference positions now."""
         p = self.particles
         if self.meshes:
             cs, ct, active = meshmod.build_candidates(self._mesh.world, self._mesh.faces, self.ex,
@@ -267,6 +269,7 @@ class DemSimulation:
         self.slot_torque[inactive] = 0.0
         self.cand_start, self.cand_tri, self.mesh_active = cs, ct, active
         self._mesh_ref = [(m.position.copy(), m.orientation.copy()) for m in self.meshes]
+        self._mesh_particle_disp = particle_disp
 
     # ------------------------------------------------------------------ the step
     def _forces(self):
@@ -326,15 +329,20 @@ class DemSimulation:
             integrate.kick_drift(self.dt, self.gravity, self.drag_rate, p.x, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                  p.inertia, p.is_sphere, p.elem_start, p.e_offset, self.ex,
                                  self.ex_ref, self.disp2)
-            rebuilt = False
-            if self.disp2.max() > half_skin2:
+            worst2 = float(self.disp2.max())
+            rebuilt = worst2 > half_skin2
+            if rebuilt:
                 self._rebuild()
-                rebuilt = True
+                worst2 = 0.0
             if self.meshes:
                 self._advance_kinematic_meshes()
                 self._update_mesh_world()
-                if rebuilt or self._mesh_displacement() > 0.5 * self.skin:
-                    self._rebuild_mesh_candidates()
+                # a candidate pair can close by the particle's motion since the candidate build
+                # (at most its displacement now plus then, both from the list's reference
+                # positions) and by the mesh's: rebuild before the sum reaches the skin
+                moved = math.sqrt(worst2) + self._mesh_particle_disp + self._mesh_displacement()
+                if rebuilt or moved >= self.skin:
+                    self._rebuild_mesh_candidates(math.sqrt(worst2))
             self._forces()
             integrate.collect_and_kick(self.dt, self.gravity, self.drag_rate, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                        p.inertia, p.is_sphere, p.elem_start, self.ef, self.et)

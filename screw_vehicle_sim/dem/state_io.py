@@ -26,7 +26,7 @@ SIM_ARRAYS = ("ex", "ef", "et", "disp2", "slot_key", "slot_body", "slot_hist", "
               "slot_force", "slot_torque", "plane_hist", "pair_start", "pair_j", "pair_hist",
               "trans_start", "trans_pair", "pair_fj", "pair_tj", "ex_ref", "cand_start", "cand_tri",
               "mesh_active")
-SIM_SCALARS = ("time_s", "step_count", "n_rebuilds", "drag_rate", "dt")
+SIM_SCALARS = ("time_s", "step_count", "n_rebuilds", "drag_rate", "dt", "_mesh_particle_disp")
 MESH_POSE = ("position", "orientation", "velocity", "angular_velocity", "force", "torque")
 
 
