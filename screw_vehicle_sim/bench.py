@@ -94,8 +94,7 @@ def own_bed(n: int):
 
 
 def time_dem(particles, side: float, threads: int, steps: int, warm: int) -> tuple[float, DemSimulation]:
-    numba.set_num_threads(threads)
-    params = DemParams(timestep_s=4.84e-6, skin_m=0.4e-3, contact=ContactModelParams())
+    params = DemParams(timestep_s=4.84e-6, skin_m=0.4e-3, contact=ContactModelParams(), threads=threads)
     sim = DemSimulation(particles, glass_table(), params, planes=box_planes((0, 0, 0), (side, side, 1.0), 0))
     sim.step(warm)  # compiles (first time only) and builds tangential histories, as LAMMPS's warm-up
     t0 = time.perf_counter()

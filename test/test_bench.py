@@ -1,0 +1,39 @@
+"""The benchmark script runs headless on a tiny bed file in the LAMMPS peer's format."""
+import re
+
+import numpy as np
+
+from screw_vehicle_sim import bench
+from screw_vehicle_sim.dem.lammps_data import read_lammps_sphere_data
+
+
+def _write_lammps_bed(path, n_side=5, d=2e-3):
+    g = np.stack(np.meshgrid(*(np.arange(n_side),) * 3, indexing="ij"), -1).reshape(-1, 3)
+    x = (g + 0.5) * d * 1.01
+    side = n_side * d * 1.01
+    lines = ["LAMMPS data file (test)", "", f"{len(x)} atoms", "1 atom types", "",
+             f"0 {side} xlo xhi", f"0 {side} ylo yhi", f"0 {side} zlo zhi", "", "Atoms # sphere", ""]
+    order = np.random.default_rng(0).permutation(len(x))  # LAMMPS writes atoms in any order
+    lines += [f"{k + 1} 1 {d} 2500 {x[k, 0]} {x[k, 1]} {x[k, 2]} 0 0 0" for k in order]
+    lines += ["", "Velocities", ""] + [f"{k + 1} 0 0 {-0.01 * (k + 1)} 0 0 0" for k in order]
+    path.write_text("\n".join(lines) + "\n")
+    return x, side
+
+
+def test_lammps_bed_reader(tmp_path):
+    x, side = _write_lammps_bed(tmp_path / "bed_125_x.data")
+    d = read_lammps_sphere_data(tmp_path / "bed_125_x.data")
+    np.testing.assert_allclose(d["x"], x)
+    np.testing.assert_allclose(d["v"][:, 2], -0.01 * np.arange(1, 126))
+    assert d["box"]["x"] == (0.0, side)
+
+
+def test_bench_prints_one_line_per_case(tmp_path, capsys):
+    _write_lammps_bed(tmp_path / "bed_125_x.data")
+    bench.main(["dem", "--sizes", "125", "--threads", "1", "2", "--steps", "20", "--warm", "5",
+                "--repeats", "1", "--no-lammps", "--work", str(tmp_path)])
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("dem ")]
+    assert len(lines) == 2
+    for th, ln in zip((1, 2), lines):
+        m = re.match(rf"dem N=125 threads={th} psps=([0-9.e+]+) ", ln)
+        assert m and float(m.group(1)) > 0
