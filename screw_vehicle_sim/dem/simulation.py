@@ -181,6 +181,7 @@ class DemSimulation:
             for k, v in _restore.items():
                 setattr(self, k, v)
             self._update_mesh_world()
+            self._inertia_min = p.inertia_min
             return
         self.pair_start = np.zeros(ne + 1, np.int64)
         self.pair_j = np.zeros(0, np.int64)
@@ -250,6 +251,7 @@ class DemSimulation:
         self.pair_fj = np.zeros((pj.shape[0], 3))
         self.pair_tj = np.zeros((pj.shape[0], 3))
         self.ex_ref = self.ex.copy()
+        self._inertia_min = p.inertia_min  # for the rolling-torque limit; fixed per body
         self.n_rebuilds += 1
 
     def _rebuild_mesh_candidates(self, particle_disp: float = 0.0):
@@ -275,7 +277,7 @@ class DemSimulation:
     def _forces(self):
         p, t = self.particles, self.table
         forces.pair_and_plane_forces(
-            self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, p.inertia_min,
+            self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, self._inertia_min,
             self.pair_start, self.pair_j, self.pair_hist, self.pair_fj, self.pair_tj,
             self.plane_point, self.plane_normal, self.plane_vel, self.plane_mat, self.plane_hist,
             t.E_star, t.G_star, t.beta, t.mu_s, t.mu_r, self.dt, self.history_mode, self.clamp,
@@ -284,7 +286,7 @@ class DemSimulation:
             pos, _, vel, w, mass, mat = self._mesh_pose_arrays()
             m = self._mesh
             meshmod.mesh_forces(
-                self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, p.inertia_min,
+                self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, self._inertia_min,
                 m.world, m.faces, m.face_edges, m.edges, m.tri_body, self._face_normals,
                 pos, vel, w, mass, mat, self.cand_start, self.cand_tri, self.mesh_active,
                 self.slot_key, self.slot_body, self.slot_hist, self.slot_normal, self.slot_force,
