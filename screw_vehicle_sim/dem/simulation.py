@@ -33,7 +33,10 @@ SMALL_SYSTEM_ELEMENTS = 1000
 
 @dataclass(frozen=True)
 class Plane:
-    """Infinite plane through ``point`` with unit ``normal`` pointing into the particles."""
+    """Infinite plane through ``point`` with unit ``normal`` pointing into the particles.
+
+    The plane stays put; ``velocity`` [m/s] is its surface velocity (a belt), seen by the
+    contact law only. A moving boundary is a ``MeshBody``."""
 
     point: tuple[float, float, float]
     normal: tuple[float, float, float]
@@ -163,27 +166,14 @@ class DemSimulation:
         self._plane_arrays()
         self._mesh = _concat_meshes(self.meshes)
         self._face_normals = np.zeros((self._mesh.faces.shape[0], 3))
-        ne = p.n_elements
-        self.ex = np.empty((ne, 3))
-        integrate.place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, self.ex)
-        self.ef = np.zeros((ne, 3))
-        self.et = np.zeros((ne, 3))
-        self.disp2 = np.zeros(p.n_bodies)
-        S = meshmod.MAX_SLOTS
-        self.slot_key = np.full((ne, S), -1, np.int64)
-        self.slot_body = np.full((ne, S), -1, np.int64)
-        self.slot_hist = np.zeros((ne, S, 3))
-        self.slot_normal = np.zeros((ne, S, 3))
-        self.slot_force = np.zeros((ne, S, 3))
-        self.slot_torque = np.zeros((ne, S, 3))
-        self.plane_hist = np.zeros((ne, len(self.planes), 3))
+        self._allocate_element_state()
         if _restore is not None:
             for k, v in _restore.items():
                 setattr(self, k, v)
             self._update_mesh_world()
             self._inertia_min = p.inertia_min
             return
-        self.pair_start = np.zeros(ne + 1, np.int64)
+        self.pair_start = np.zeros(p.n_elements + 1, np.int64)
         self.pair_j = np.zeros(0, np.int64)
         self.pair_hist = np.zeros((0, 3))
         self._rebuild()
@@ -192,6 +182,23 @@ class DemSimulation:
         self._forces()
 
     # ------------------------------------------------------------------ set-up helpers
+    def _allocate_element_state(self):
+        """Per-element positions, forces and the plane and mesh contact springs."""
+        p = self.particles
+        ne, S = p.n_elements, meshmod.MAX_SLOTS
+        self.ex = np.empty((ne, 3))
+        integrate.place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, self.ex)
+        self.ef = np.zeros((ne, 3))
+        self.et = np.zeros((ne, 3))
+        self.disp2 = np.zeros(p.n_bodies)
+        self.slot_key = np.full((ne, S), -1, np.int64)
+        self.slot_body = np.full((ne, S), -1, np.int64)
+        self.slot_hist = np.zeros((ne, S, 3))
+        self.slot_normal = np.zeros((ne, S, 3))
+        self.slot_force = np.zeros((ne, S, 3))
+        self.slot_torque = np.zeros((ne, S, 3))
+        self.plane_hist = np.zeros((ne, len(self.planes), 3))
+
     def _plane_arrays(self):
         n = len(self.planes)
         self.plane_point = np.array([pl.point for pl in self.planes], float).reshape(n, 3)
