@@ -1,0 +1,160 @@
+"""One screw's drive chain: rpm set-point -> firmware PID -> Sabertooth -> gearmotor -> joint torque.
+
+The chain reads the joint (angle and speed, owned by the rigid-body solver) and returns the torque
+on it. One ``step`` per solver step, in this order: the encoder follows the joint angle; AUTO_STOP;
+a PID frame if one is due (its PWM goes to the Sabertooth as a packet and becomes a held voltage);
+then the gearmotor torque at the current joint speed. The voltage is a zero-order hold over the
+33 ms frame; the serial latency of the packet (~4 ms at 9600 baud) is neglected.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from pydantic import Field
+
+from ..config import Params
+from ..errors import ConfigError
+from .encoder import EncoderState
+from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame,
+                       motor_speeds_command, pwm_to_power, update_pid)
+from .motor import GearmotorParams, motor_constants, motor_torque_nm, reflected_inertia_kg_m2
+from .sabertooth import SabertoothParams, motor_packet, parse_packet, power_to_voltage, signed_power
+
+RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+
+
+class DriveParams(Params):
+    """Gearmotor + encoder, Sabertooth channel, firmware."""
+
+    motor: GearmotorParams = Field(default_factory=GearmotorParams)
+    driver: SabertoothParams = Field(default_factory=SabertoothParams)
+    firmware: FirmwareParams = Field(default_factory=FirmwareParams)
+
+
+@dataclass
+class DriveState:
+    """Mutable state of one chain. ``power`` is the Sabertooth power in effect."""
+
+    encoder: EncoderState
+    pid: PidState = field(default_factory=PidState)
+    time_ns: int = 0
+    next_pid_ns: int = 0
+    last_command_ns: int = 0
+    joint_angle_rad: float = 0.0
+    power: int = 0
+    rpm_setpoint: float = 0.0
+
+
+@dataclass(frozen=True)
+class DriveSample:
+    """What is recorded per screw per step."""
+
+    time_s: float
+    screw_angle_rad: float
+    screw_rpm: float
+    current_a: float
+    joint_torque_nm: float
+    mech_power_w: float  # joint torque x joint angular speed
+    voltage_v: float
+    power: int  # Sabertooth signed power
+    encoder_ticks: int
+    target_ticks_per_frame: int
+
+
+def new_state(params: DriveParams, joint_angle_rad: float = 0.0) -> DriveState:
+    return DriveState(encoder=EncoderState(params.motor.counts_per_output_rev),
+                      next_pid_ns=params.firmware.pid_interval_ns, joint_angle_rad=joint_angle_rad)
+
+
+def check_rpm(params: DriveParams, rpm: float) -> float:
+    """The allowed set-points: finite and within +-no-load rpm (more cannot be reached)."""
+    limit = params.motor.no_load_rpm
+    try:
+        ok = math.isfinite(float(rpm)) and abs(float(rpm)) <= limit
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(f"rpm: must be a finite number in [{-limit:g}, {limit:g}] rpm, "
+                          f"the motor's no-load speed (got {rpm!r})")
+    return float(rpm)
+
+
+def command_rpm(params: DriveParams, state: DriveState, rpm: float) -> int:
+    """Send a set-point as the host does (``m <ticks per frame>``); returns the ticks sent."""
+    rpm = check_rpm(params, rpm)
+    ticks = host_ticks_per_frame(rpm, params.motor.counts_per_output_rev, params.firmware.host_loop_rate_hz)
+    state.rpm_setpoint = rpm
+    state.last_command_ns = state.time_ns
+    if not motor_speeds_command(state.pid, ticks, state.encoder.ticks):
+        state.power = 0  # setMotorSpeeds(0, 0)
+    return ticks
+
+
+def _firmware_tick(params: DriveParams, state: DriveState) -> None:
+    fw = params.firmware
+    if state.pid.moving and state.time_ns - state.last_command_ns > round(fw.auto_stop_s * 1e9):
+        auto_stop(state.pid, state.encoder.ticks)
+        state.power = 0
+        state.rpm_setpoint = 0.0
+    while state.time_ns >= state.next_pid_ns:
+        state.next_pid_ns += fw.pid_interval_ns
+        pwm = update_pid(fw, state.pid, state.encoder.ticks)
+        if pwm is not None:
+            # Round trip through the bytes, so the 7-bit quantization is the protocol's own.
+            drv = params.driver
+            sent = motor_packet(drv.address, drv.motor, pwm_to_power(pwm, fw.max_pwm))
+            _, command, data = parse_packet(sent)
+            state.power = signed_power(command, data)[1]
+
+
+def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: float,
+         joint_speed_rad_s: float) -> DriveSample:
+    """Advance the chain by ``dt_s`` from the joint state at the step's start; the returned
+    ``joint_torque_nm`` acts on the joint over the step."""
+    if not (math.isfinite(dt_s) and dt_s > 0.0):
+        raise ConfigError(f"dt_s: must be a finite number > 0 s (got {dt_s!r})")
+    state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
+    state.joint_angle_rad = joint_angle_rad
+    _firmware_tick(params, state)
+    voltage_v = power_to_voltage(state.power, params.driver.supply_v)
+    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, motor_constants(params.motor))
+    sample = DriveSample(time_s=state.time_ns * 1e-9, screw_angle_rad=joint_angle_rad,
+                         screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_a,
+                         joint_torque_nm=torque_nm, mech_power_w=torque_nm * joint_speed_rad_s,
+                         voltage_v=voltage_v, power=state.power, encoder_ticks=state.encoder.ticks,
+                         target_ticks_per_frame=state.pid.target_ticks_per_frame)
+    state.time_ns += round(dt_s * 1e9)
+    return sample
+
+
+@dataclass
+class JointState:
+    """A screw joint spinning on its own inertia, for bench runs and tests."""
+
+    inertia_kg_m2: float
+    angle_rad: float = 0.0
+    speed_rad_s: float = 0.0
+
+
+def bench_joint(params: DriveParams, screw_inertia_kg_m2: float) -> JointState:
+    """Joint with the screw's inertia plus the rotor's, reflected through the gearbox."""
+    return JointState(screw_inertia_kg_m2 + reflected_inertia_kg_m2(params.motor))
+
+
+def run_on_joint(params: DriveParams, state: DriveState, joint: JointState, duration_s: float,
+                 dt_s: float = 1e-3, load_torque_nm: float = 0.0, held: bool = False) -> list[DriveSample]:
+    """Integrate J dw/dt = tau_motor - tau_load (semi-implicit Euler); ``held`` locks the joint.
+
+    A speed that crosses zero in a step stops at zero, so Coulomb friction cannot make it chatter.
+    """
+    samples = []
+    for _ in range(round(duration_s / dt_s)):
+        s = step(params, state, dt_s, joint.angle_rad, joint.speed_rad_s)
+        samples.append(s)
+        if held:
+            continue
+        w = joint.speed_rad_s + (s.joint_torque_nm - load_torque_nm) / joint.inertia_kg_m2 * dt_s
+        joint.speed_rad_s = 0.0 if w * joint.speed_rad_s < 0.0 else w
+        joint.angle_rad += joint.speed_rad_s * dt_s
+    return samples

@@ -1,0 +1,163 @@
+"""Drive chain: firmware PID -> Sabertooth -> DC gearmotor -> screw joint, against physics and protocols."""
+import math
+import random
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.config import validate
+from screw_vehicle_sim.drive import (DriveParams, EncoderState, GearmotorParams, PacketError, bench_joint,
+                                     command_rpm, motor_constants, motor_packet, motor_torque_nm, new_state,
+                                     packet, parse_packet, power_to_voltage, pwm_to_power, run_on_joint, step)
+from screw_vehicle_sim.drive.firmware import FirmwareParams, PidState, c_div, do_pid
+from screw_vehicle_sim.errors import ConfigError
+
+SCREW_INERTIA_KG_M2 = 2e-4  # ~0.5 kg of screw flights at ~20 mm radius (50 mm screw)
+P = DriveParams()
+C = motor_constants(P.motor)
+RAD_S_PER_RPM = 2.0 * math.pi / 60.0
+
+
+def _run_commanded(rpm, duration_s, load_torque_nm=0.0, command_period_s=0.1):
+    """Closed loop on the bench joint, the host re-sending the set-point at 10 Hz."""
+    state, joint = new_state(P), bench_joint(P, SCREW_INERTIA_KG_M2)
+    samples = []
+    for _ in range(round(duration_s / command_period_s)):
+        command_rpm(P, state, rpm)
+        samples += run_on_joint(P, state, joint, command_period_s, load_torque_nm=load_torque_nm)
+    return samples
+
+
+def _mean_rpm(samples, after_s):
+    """Average speed over whole frames after ``after_s``: angle travelled / time."""
+    t = np.array([s.time_s for s in samples])
+    a = np.array([s.screw_angle_rad for s in samples])
+    i = np.searchsorted(t, after_s)
+    return (a[-1] - a[i]) / (t[-1] - t[i]) / RAD_S_PER_RPM
+
+
+@pytest.mark.parametrize("rpm", [30.0, 60.0, 120.0, -60.0])
+def test_no_load_reaches_setpoint_within_2_percent(rpm):
+    samples = _run_commanded(rpm, 5.0)
+    assert _mean_rpm(samples, 2.0) == pytest.approx(rpm, rel=0.02)
+
+
+def test_constant_load_is_rejected_and_current_follows_torque():
+    # The incremental PID integrates the speed error, so a steady load costs no steady speed error.
+    load_nm = 1.0
+    samples = _run_commanded(60.0, 6.0, load_torque_nm=load_nm)
+    assert _mean_rpm(samples, 3.0) == pytest.approx(60.0, rel=0.02)
+    late = [s for s in samples if s.time_s > 3.0]
+    # Steady state: mean motor torque = load; the current is then on the datasheet line.
+    m = P.motor
+    expected_a = m.no_load_current_a + (m.stall_current_a - m.no_load_current_a) * load_nm / m.stall_torque_nm
+    assert np.mean([s.joint_torque_nm for s in late]) == pytest.approx(load_nm, rel=0.02)
+    assert np.mean([s.current_a for s in late]) == pytest.approx(expected_a, rel=0.02)
+
+
+def test_stall_law_matches_datasheet():
+    torque, current = motor_torque_nm(P.motor.rated_v, 0.0, C)
+    assert torque == pytest.approx(P.motor.stall_torque_nm, rel=1e-9)
+    assert current == pytest.approx(P.motor.stall_current_a, rel=1e-9)
+    torque, current = motor_torque_nm(P.motor.rated_v, P.motor.no_load_rad_s, C)
+    assert torque == pytest.approx(0.0, abs=1e-12)
+    assert current == pytest.approx(P.motor.no_load_current_a, rel=1e-9)
+
+
+def test_stall_through_chain_full_command():
+    state = new_state(P)
+    command_rpm(P, state, P.motor.no_load_rpm)  # far above what a held joint reaches: PID saturates
+    last = run_on_joint(P, state, bench_joint(P, SCREW_INERTIA_KG_M2), 1.0, held=True)[-1]
+    assert last.power == 126  # MAX_PWM -> 127 -> DE library clamp
+    assert last.joint_torque_nm == pytest.approx(P.motor.stall_torque_nm, rel=0.01)
+    assert last.current_a == pytest.approx(P.motor.stall_current_a, rel=0.01)
+    assert last.mech_power_w == 0.0
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_torque_speed_line_half_speed_half_torque(sign):
+    torque, _ = motor_torque_nm(sign * P.motor.rated_v, sign * 0.5 * P.motor.no_load_rad_s, C)
+    assert torque == pytest.approx(sign * 0.5 * P.motor.stall_torque_nm, rel=0.01)
+
+
+def test_gearmotor_never_creates_energy():
+    # In all four quadrants V I - tau w = copper loss + friction loss + gearbox loss, the last >= 0:
+    # the gearbox must not hand the joint more power than the motor shaft gives it, nor vice versa.
+    w_nl = P.motor.no_load_rad_s
+    for v in np.linspace(-12.0, 12.0, 25):
+        for w in np.linspace(-2.0 * w_nl, 2.0 * w_nl, 41):
+            torque, current = motor_torque_nm(v, w, C)
+            copper_w = current ** 2 * C.resistance_ohm
+            friction_w = C.k_t_nm_a * C.friction_current_a * abs(C.gear_ratio * w)
+            assert v * current - torque * w >= copper_w + friction_w - 1e-9, (v, w)
+
+
+def test_encoder_counts_exactly_with_non_integer_ratio():
+    motor = GearmotorParams(gear_ratio=102.08, stall_torque_nm=34.0 * 9.80665e-2, no_load_rpm=100.0)
+    cpr = motor.counts_per_output_rev
+    assert cpr == pytest.approx(6533.12)
+    enc, rng = EncoderState(cpr), random.Random(1)
+    steps = [rng.uniform(-0.2e-3, 1.0e-3) for _ in range(200_000)]
+    for k, d in enumerate(steps):
+        enc.advance(d)
+        if k % 20_000 == 0:  # at every check the count is the floor of the exact total, no drift
+            assert enc.ticks == math.floor(math.fsum(steps[:k + 1]) * cpr / (2 * math.pi))
+    # ...and after exactly N revolutions, N x CPR (6533.12 N, fraction kept, not lost).
+    enc.advance(-math.fsum(steps))
+    n_rev = 10
+    for _ in range(100_000):
+        enc.advance(n_rev * 2 * math.pi / 100_000)
+    assert isinstance(enc.ticks, int)
+    assert enc.ticks == round(n_rev * cpr) == 65331
+
+
+def test_sabertooth_packets_and_quantization():
+    assert packet(130, 0, 64) == bytes([130, 0, 64, 66])  # datasheet example
+    assert parse_packet(motor_packet(128, 1, 127)) == (128, 0, 126)  # clamp +126
+    assert parse_packet(motor_packet(128, 2, -127)) == (128, 5, 126)  # clamp -126, M2 backwards
+    with pytest.raises(PacketError, match="checksum"):
+        parse_packet(bytes([130, 0, 64, 67]))
+    assert power_to_voltage(1, 12.0) == pytest.approx(12.0 / 127)
+    samples = _run_commanded(60.0, 1.0)
+    steps = np.array([s.voltage_v for s in samples]) / (12.0 / 127)
+    assert np.allclose(steps, np.round(steps), atol=1e-9)  # every applied voltage is a 7-bit step
+
+
+def test_firmware_integer_pid_frame():
+    assert c_div(-2120, 50) == -42 and c_div(2120, 50) == 42  # C truncation, not floor
+    s = PidState(target_ticks_per_frame=106, moving=True)
+    do_pid(FirmwareParams(), s)  # first frame, input 0: (20 * 106) / 50
+    assert s.output == 42
+    s.encoder = 30  # second frame: (20 * 76 - 12 * 30) / 50 = 23.2 -> 23
+    do_pid(FirmwareParams(), s)
+    assert s.output == 65
+    assert pwm_to_power(255, 255) == 127 and pwm_to_power(-3, 255) == -1
+
+
+def test_watchdog_stops_motor_when_commands_stop():
+    state, joint = new_state(P), bench_joint(P, SCREW_INERTIA_KG_M2)
+    command_rpm(P, state, 60.0)  # once, never again
+    before = run_on_joint(P, state, joint, 1.95)
+    assert before[-1].screw_rpm == pytest.approx(60.0, rel=0.05)
+    after = run_on_joint(P, state, joint, 3.0)
+    stopped = [s for s in after if s.time_s > P.firmware.auto_stop_s + 0.001]
+    assert all(s.power == 0 and s.target_ticks_per_frame == 0 for s in stopped)
+    assert abs(after[-1].screw_rpm) < 0.1  # back-EMF braking and friction spin it down
+    assert state.rpm_setpoint == 0.0
+
+
+@pytest.mark.parametrize("rpm", [float("nan"), 250.0, -201.0, float("inf")])
+def test_bad_rpm_command_names_field_and_range(rpm):
+    with pytest.raises(ConfigError, match=r"rpm: must be a finite number in \[-200, 200\] rpm"):
+        command_rpm(P, new_state(P), rpm)
+
+
+def test_bad_params_name_field_and_range():
+    with pytest.raises(ConfigError, match=r"drive.driver.supply_v: Input should be greater than or equal to 6 "):
+        validate(DriveParams, {"driver": {"supply_v": -12.0}}, root="drive")
+    with pytest.raises(ConfigError, match=r"motor.rated_v: Input should be greater than 0"):
+        validate(DriveParams, {"motor": {"rated_v": -12.0}})
+    with pytest.raises(ConfigError, match=r"stall_torque_nm: .* gearbox efficiency of 1\.[0-9]+, outside \(0, 1\]"):
+        validate(GearmotorParams, {"stall_torque_nm": 4.0})
+    with pytest.raises(ConfigError, match=r"dt_s: must be a finite number > 0"):
+        step(P, new_state(P), float("nan"), 0.0, 0.0)
