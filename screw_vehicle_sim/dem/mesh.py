@@ -186,9 +186,10 @@ def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, 0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def world_vertices(local, body_of_vertex, pos, quat, out):
-    for k in prange(local.shape[0]):
+    # serial: a few thousand vertices cost less than waking the thread pool
+    for k in range(local.shape[0]):
         b = body_of_vertex[k]
         rx, ry, rz = quat_rotate(quat[b], local[k, 0], local[k, 1], local[k, 2])
         out[k, 0] = pos[b, 0] + rx
