@@ -32,6 +32,7 @@ setup(
         "numba>=0.59",
         "scipy>=1.10",
         "trimesh>=4.0",
+        "manifold3d>=2.3",  # trimesh boolean union for the watertight screw meshes
         "pyyaml>=6.0",
         "pydantic>=2.5",
     ],
