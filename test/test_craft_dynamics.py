@@ -9,8 +9,11 @@ J = 2.5e-3  # rotor axial inertia (screw + reflected motor rotor) [kg m^2]
 CHASSIS = np.diag([0.010, 0.012, 0.018])
 
 
-def _craft(n_rotors=2):
-    rotors = tuple(RotorJoint((1.0, 0.0, 0.0), (0.0, y, -0.02), J) for y in (0.04, -0.04)[:n_rotors])
+G = 7.5e-3  # motor rotor reflected through a 50:1 gearbox [kg m^2]
+
+
+def _craft(n_rotors=2, reflected=0.0):
+    rotors = tuple(RotorJoint((1.0, 0.0, 0.0), (0.0, y, -0.02), J, reflected) for y in (0.04, -0.04)[:n_rotors])
     locked = CHASSIS + sum(J * np.outer(r.axis, r.axis) for r in rotors)
     return CraftInertia(1.2, locked, rotors)
 
@@ -41,6 +44,19 @@ def test_a_motor_spinning_one_screw_turns_the_chassis_the_other_way():
     np.testing.assert_allclose(s.omega[0], -0.05 * s.time_s / CHASSIS[0, 0], rtol=1e-6)
 
 
+def test_reflected_motor_inertia_slows_the_spin_up_and_the_chassis_reaction():
+    """s = J (a.omega) + (J + G) phidot grows at the motor torque; H stays 0:
+    (I_ch + J - J^2/(J + G)) omega_x = -J s / (J + G)."""
+    c = _craft(1, reflected=G)
+    s = _run(c, initial_state(c, x=(0, 0, 0)), 2000, motor=[0.05])
+    np.testing.assert_array_equal(s.H, 0.0)
+    mom = 0.05 * s.time_s
+    np.testing.assert_allclose(s.s, [mom], rtol=1e-12)
+    omega_x = -J * mom / (J + G) / (CHASSIS[0, 0] + J - J * J / (J + G))
+    np.testing.assert_allclose(s.omega[0], omega_x, rtol=1e-9)
+    np.testing.assert_allclose(s.phidot[0], (mom - J * omega_x) / (J + G), rtol=1e-9)
+
+
 def test_counter_rotating_screws_leave_the_chassis_still():
     c = _craft(2)
     s = _run(c, initial_state(c, x=(0, 0, 0)), 2000, motor=[0.05, -0.05])
@@ -49,7 +65,7 @@ def test_counter_rotating_screws_leave_the_chassis_still():
 
 
 def test_torque_free_gyrostat_keeps_momentum_and_energy():
-    c = _craft(1)
+    c = _craft(1, reflected=G)
     s = initial_state(c, x=(0, 0, 0), omega=(0.5, -2.0, 3.0), phidot=[40.0])
     H0, e0 = s.H.copy(), kinetic_energy(s, c)
     s = _run(c, s, 20000, dt=5e-5)

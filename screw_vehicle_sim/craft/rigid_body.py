@@ -5,20 +5,24 @@ Variables (world frame, SI): chassis centre of mass ``x``, velocity ``v``, orien
 (w, x, y, z; body frame: x forward, y left, z up, REP-103), and the momenta that the step
 integrates, so that internal torques conserve them exactly:
 
-    H   = I_w omega + sum_k J_k phidot_k a_k    total angular momentum about the centre of mass
-    s_k = J_k (a_k . omega + phidot_k)           rotor k's absolute axial angular momentum
+    H   = I_w omega + sum_k J_k phidot_k a_k              total angular momentum about the c.o.m.
+    s_k = J_k (a_k . omega) + (J_k + G_k) phidot_k         rotor k's generalised momentum
 
 with I_w the whole craft's inertia (rotors included, as if locked) about its centre of mass,
-a_k the rotor axis, J_k its axial inertia (screw plus the motor rotor reflected through the
-gearbox) and phidot_k its spin relative to the chassis. The motor torque acts on the rotor
-and, reversed, on the chassis: it changes s_k but not H (Greenwood, *Advanced Dynamics*,
-gyrostat equations).
+a_k the rotor axis, J_k the screw's axial inertia, G_k = N^2 J_motor the motor rotor's
+inertia reflected through the gearbox (it spins N times faster relative to the chassis; its
+own locked inertia and the N J_motor cross term are neglected, both ~1e-4 of G_k), and
+phidot_k the spin relative to the chassis. These are the Lagrangian momenta of
+KE = 1/2 omega I_w omega + sum_k [J_k (a_k . omega) phidot_k + 1/2 (J_k + G_k) phidot_k^2].
+The motor torque acts on the rotor and, reversed, on the chassis: it changes s_k but not H
+(Greenwood, *Advanced Dynamics*, gyrostat equations).
 
     dH/dt   = T_ext (about the centre of mass)     dv/dt = F_ext / M + g
     ds_k/dt = tau_motor_k + tau_ext_k . a_k
 
-Velocities follow from the momenta: omega = (I_w - sum J_k a_k a_k^T)^-1 (H - sum s_k a_k),
-phidot_k = s_k / J_k - a_k . omega. The step is symplectic Euler in the momenta with the
+Velocities follow from the momenta: with c_k = J_k / (J_k + G_k),
+omega = (I_w - sum c_k J_k a_k a_k^T)^-1 (H - sum c_k s_k a_k) and
+phidot_k = (s_k - J_k a_k . omega) / (J_k + G_k). The step is symplectic Euler in the momenta with the
 orientation advanced by the mid-step angular velocity.
 """
 from __future__ import annotations
@@ -42,11 +46,13 @@ def quat_matrix(q: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class RotorJoint:
     """A revolute joint of the chassis: axis (unit, body frame) through ``position_m``
-    (body frame, relative to the craft's centre of mass), rotor axial inertia [kg m^2]."""
+    (body frame, relative to the craft's centre of mass), the rotor's own axial inertia and
+    the motor rotor's inertia reflected through the gearbox [kg m^2]."""
 
     axis: tuple[float, float, float]
     position_m: tuple[float, float, float]
     axial_inertia_kg_m2: float
+    reflected_inertia_kg_m2: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +67,8 @@ class CraftInertia:
         if not self.mass_kg > 0:
             raise ValueError(f"craft mass_kg must be > 0, got {self.mass_kg}")
         free = self.inertia_body_kg_m2 - sum(r.axial_inertia_kg_m2 * np.outer(r.axis, r.axis) for r in self.rotors)
+        if any(r.axial_inertia_kg_m2 <= 0 or r.reflected_inertia_kg_m2 < 0 for r in self.rotors):
+            raise ValueError("rotor axial_inertia_kg_m2 must be > 0 and reflected_inertia_kg_m2 >= 0")
         if np.any(np.linalg.eigvalsh(0.5 * (free + free.T)) <= 0):
             raise ValueError("craft inertia minus the rotors' axial inertia must be positive definite "
                              "(the chassis itself needs inertia about every axis)")
@@ -83,14 +91,25 @@ def _axes_world(R, inertia: CraftInertia) -> np.ndarray:
     return np.array([R @ np.asarray(r.axis, float) for r in inertia.rotors]).reshape(-1, 3)
 
 
+def _rotor_inertias(inertia: CraftInertia):
+    J = np.array([r.axial_inertia_kg_m2 for r in inertia.rotors])
+    G = np.array([r.reflected_inertia_kg_m2 for r in inertia.rotors])
+    return J, J + G
+
+
+def _free_inertia(R, a, inertia: CraftInertia):
+    """I_w - sum c_k J_k a_k a_k^T: the inertia that omega sees once rotor momenta are given."""
+    J, JG = _rotor_inertias(inertia)
+    I_w = R @ inertia.inertia_body_kg_m2 @ R.T
+    return I_w - ((J * J / JG)[:, None, None] * a[:, :, None] * a[:, None, :]).sum(axis=0)
+
+
 def _velocities(q, H, s, inertia: CraftInertia):
     R = quat_matrix(q)
     a = _axes_world(R, inertia)
-    J = np.array([r.axial_inertia_kg_m2 for r in inertia.rotors])
-    I_w = R @ inertia.inertia_body_kg_m2 @ R.T
-    free = I_w - (J[:, None, None] * a[:, :, None] * a[:, None, :]).sum(axis=0)
-    omega = np.linalg.solve(free, H - (s[:, None] * a).sum(axis=0))
-    phidot = s / J - a @ omega
+    J, JG = _rotor_inertias(inertia)
+    omega = np.linalg.solve(_free_inertia(R, a, inertia), H - ((J * s / JG)[:, None] * a).sum(axis=0))
+    phidot = (s - J * (a @ omega)) / JG
     return omega, phidot
 
 
@@ -103,9 +122,9 @@ def initial_state(inertia: CraftInertia, x, q=(1.0, 0.0, 0.0, 0.0), v=(0.0, 0.0,
     omega = np.asarray(omega, float)
     R = quat_matrix(q)
     a = _axes_world(R, inertia)
-    J = np.array([r.axial_inertia_kg_m2 for r in inertia.rotors])
+    J, JG = _rotor_inertias(inertia)
     H = R @ inertia.inertia_body_kg_m2 @ R.T @ omega + (J * phidot) @ a
-    s = J * (a @ omega + phidot)
+    s = J * (a @ omega) + JG * phidot
     st = CraftState(np.asarray(x, float).copy(), q, np.asarray(v, float).copy(), H, s, np.zeros(k))
     st.omega, st.phidot = omega.copy(), phidot.copy()
     return st
@@ -154,11 +173,9 @@ def joint_pose(state: CraftState, inertia: CraftInertia, k: int):
 
 
 def kinetic_energy(state: CraftState, inertia: CraftInertia) -> float:
-    """Translational + chassis + rotor-spin kinetic energy [J]."""
+    """Translational + chassis + rotor kinetic energy [J] (module docstring's KE)."""
     R = quat_matrix(state.q)
-    a = _axes_world(R, inertia)
-    J = np.array([r.axial_inertia_kg_m2 for r in inertia.rotors])
-    I_w = R @ inertia.inertia_body_kg_m2 @ R.T
-    free = I_w - (J[:, None, None] * a[:, :, None] * a[:, None, :]).sum(axis=0)
+    free = _free_inertia(R, _axes_world(R, inertia), inertia)
+    _, JG = _rotor_inertias(inertia)
     w = state.omega
-    return float(0.5 * inertia.mass_kg * state.v @ state.v + 0.5 * w @ free @ w + 0.5 * (state.s**2 / J).sum())
+    return float(0.5 * inertia.mass_kg * state.v @ state.v + 0.5 * w @ free @ w + 0.5 * (state.s**2 / JG).sum())
