@@ -45,3 +45,40 @@ def test_craft_at_rest_carries_its_weight_on_the_grains(coupling_steps):
     # and the grains under it are at rest too: their contact forces balance their weight
     p = craft.dem.particles
     assert p.f[:, 2].sum() == pytest.approx(p.mass.sum() * 9.81, rel=0.02)
+
+
+def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
+    """The whole chain in the coupled loop, with no load: firmware PID -> Sabertooth ->
+    gearmotor -> screw joint of the multi-body craft. Counter-rotating screws: no roll."""
+    from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
+    from screw_vehicle_sim.craft.drives import CraftDrives
+    from screw_vehicle_sim.dem.params import DemParams, MaterialsParams, material_table
+
+    # the DEM needs one particle: a big soft one far away, so that a 1 ms DEM step is stable
+    mats = material_table(MaterialsParams(
+        materials={"soft": dict(youngs_modulus_pa=1e4, poisson=0.3, density_kg_m3=100.0),
+                   "abs": dict(youngs_modulus_pa=1.8e9, poisson=0.35, density_kg_m3=1070.0)},
+        interactions=[dict(pair=("soft", "abs"), restitution=0.5, static_friction=0.5, rolling_friction=0.0),
+                      dict(pair=("soft", "soft"), restitution=0.5, static_friction=0.5, rolling_friction=0.0)]))
+    model = build_craft(CraftParams(), mats)
+    state = initial_state(model.inertia, x=(0.0, 0.0, 0.5))
+    far = spheres([[5.0, 5.0, 0.0]], diameter=0.2, density=100.0)
+
+    def dem(meshes):
+        return DemSimulation(far, mats, DemParams(timestep_s=1e-3, gravity_m_s2=(0, 0, 0)), meshes=meshes)
+
+    drives = CraftDrives(CraftParams().drive, interval_s=1e-3)
+    craft = CoupledCraft(dem, model.parts, model.inertia, state, drives, coupling_steps=1)
+    assert craft.coupling_interval_s == drives.interval_s
+    rpm = 60.0
+    signs = [m.forward_spin_sign for m in model.mounts]
+    for _ in range(4):  # 4 x 0.5 s, re-commanding as the host does (watchdog keep-alive)
+        drives.command([s * rpm for s in signs])
+        craft.step(500)
+    last = [np.mean([x.screw_rpm for x in samples[-300:]]) for samples in drives.samples]
+    assert last[0] == pytest.approx(rpm, rel=0.02) and last[1] == pytest.approx(-rpm, rel=0.02)
+    # The pair's reaction torques cancel up to the encoders' one-tick asymmetry (ticks floor
+    # towards -inf, so the reverse channel's PID sees a slightly different error).
+    print(f"\nchassis angular velocity after 2 s: {craft.state.omega} rad/s")
+    assert np.linalg.norm(craft.state.omega) < 1e-4
+    assert craft.state.x[2] == pytest.approx(0.5)  # no gravity here, no contact: it hovers
