@@ -172,6 +172,19 @@ class Particles:
         self.e_body = np.repeat(np.arange(self.n_bodies), counts)
         return elem_order
 
+    def subset(self, keep) -> "Particles":
+        """The bodies where ``keep`` (bool per body) is true, with their elements and ids."""
+        keep = np.asarray(keep, bool)
+        counts = np.diff(self.elem_start)[keep]
+        keep_e = np.repeat(keep, np.diff(self.elem_start))
+        start = np.zeros(counts.shape[0] + 1, dtype=np.int64)
+        np.cumsum(counts, out=start[1:])
+        body = {name: getattr(self, name)[keep] for name in
+                ("x", "v", "w", "q", "L", "mass", "inertia", "is_sphere", "ids", "volume", "f", "t")}
+        elem = {name: getattr(self, name)[keep_e] for name in ("e_offset", "e_radius", "e_material")}
+        return Particles(elem_start=start, e_body=np.repeat(np.arange(counts.shape[0], dtype=np.int64), counts),
+                         **body, **elem)
+
     def kinetic_energy(self) -> float:
         """Translational + rotational kinetic energy [J]."""
         trans = 0.5 * float((self.mass * (self.v**2).sum(axis=1)).sum())
