@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from screw_vehicle_sim.craft.rigid_body import (CraftInertia, RotorJoint, initial_state, joint_pose,
-                                                kinetic_energy, quat_matrix, step)
+                                                kinetic_energy, step)
+from screw_vehicle_sim.dem.integrate import quat_matrix
 
 J = 2.5e-3  # rotor axial inertia (screw + reflected motor rotor) [kg m^2]
 CHASSIS = np.diag([0.010, 0.012, 0.018])

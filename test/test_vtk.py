@@ -10,12 +10,12 @@ import meshio
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.dem.integrate import quat_rotate
+from screw_vehicle_sim.dem.integrate import quat_matrix, quat_rotate
 from screw_vehicle_sim.dem.mesh import MeshBody, plate_mesh
 from screw_vehicle_sim.dem.params import DemParams, MaterialsParams, material_table
 from screw_vehicle_sim.dem.particles import make_particles, sphere_template, two_sphere_clump
 from screw_vehicle_sim.dem.simulation import DemSimulation, Plane
-from screw_vehicle_sim.dem.vtk import (PvdCollection, VtkOutput, quaternion_matrix, write_mesh_vtp,
+from screw_vehicle_sim.dem.vtk import (PvdCollection, VtkOutput, write_mesh_vtp,
                                        write_particles_vtu)
 
 NUMPY_TYPE = {"Float64": "<f8", "Int64": "<i8", "UInt8": "u1"}
@@ -111,13 +111,13 @@ def test_pvd_lists_files_with_times_in_order(tmp_path):
     assert pvd_entries(path) == [(0.0, "a_000000.vtu"), (0.25, "a_000001.vtu"), (0.5, "a_000002.vtu")]
 
 
-def test_quaternion_matrix_matches_quat_rotate():
+def test_quat_matrix_matches_quat_rotate():
     rng = np.random.default_rng(5)
     for _ in range(5):
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
         v = rng.normal(size=3)
-        np.testing.assert_allclose(quaternion_matrix(q) @ v, quat_rotate(q, *v), atol=1e-14)
+        np.testing.assert_allclose(quat_matrix(q) @ v, quat_rotate(q, *v), atol=1e-14)
 
 
 def plate_at(position, orientation=(1.0, 0.0, 0.0, 0.0)) -> MeshBody:

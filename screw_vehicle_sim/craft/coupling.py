@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..dem.integrate import quat_matrix, quat_multiply
 from ..dem.mesh import MeshBody, MeshGeometry
 from ..dem.simulation import DemSimulation
 from . import rigid_body as rb
@@ -36,21 +37,14 @@ class CraftPart:
     orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
-def _quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
 def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
     """World (position, orientation, velocity, angular velocity) of a part's mesh frame."""
     if part.rotor is None:
         frame_x, frame_q, frame_v, frame_w = state.x, state.q, state.v, state.omega
     else:
         frame_x, frame_q, frame_v, frame_w = rb.joint_pose(state, inertia, part.rotor)
-    arm = rb.quat_matrix(frame_q) @ np.asarray(part.position_m, float)
-    return (frame_x + arm, _quat_mul(frame_q, part.orientation), frame_v + np.cross(frame_w, arm),
+    arm = quat_matrix(frame_q) @ np.asarray(part.position_m, float)
+    return (frame_x + arm, quat_multiply(frame_q, part.orientation), frame_v + np.cross(frame_w, arm),
             np.asarray(frame_w, float).copy())
 
 
@@ -97,7 +91,7 @@ class CoupledCraft:
         force = np.zeros(3)
         torque = np.zeros(3)
         rotor = np.zeros(len(self.inertia.rotors))
-        axes = [rb.quat_matrix(self.state.q) @ np.asarray(r.axis, float) for r in self.inertia.rotors]
+        axes = [quat_matrix(self.state.q) @ np.asarray(r.axis, float) for r in self.inertia.rotors]
         for _ in range(self.coupling_steps):
             self.dem.step(1)
             for part, mesh in zip(self.parts, self.meshes):

@@ -31,16 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..dem.integrate import quat_advance
-
-
-def quat_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the unit quaternion (w, x, y, z)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+from ..dem.integrate import quat_advance, quat_matrix, quat_multiply
 
 
 @dataclass(frozen=True)
@@ -164,10 +155,7 @@ def joint_pose(state: CraftState, inertia: CraftInertia, k: int):
     axis_b = np.asarray(r.axis, float)
     half = 0.5 * state.phi[k]
     spin = np.concatenate([[np.cos(half)], np.sin(half) * axis_b])  # body-frame rotation about the axis
-    w, x, y, z = state.q
-    sw, sx, sy, sz = spin
-    quat = np.array([w * sw - x * sx - y * sy - z * sz, w * sx + x * sw + y * sz - z * sy,
-                     w * sy - x * sz + y * sw + z * sx, w * sz + x * sy - y * sx + z * sw])
+    quat = quat_multiply(state.q, spin)
     ang = state.omega + state.phidot[k] * (R @ axis_b)
     return pos, quat, vel, ang
 

@@ -67,6 +67,18 @@ def omega_from_momentum(q, L, inertia):
     return quat_rotate(q, lx / inertia[0], ly / inertia[1], lz / inertia[2])
 
 
+@njit(cache=True)
+def _place_body_elements(b, bx, bq, b_sphere, elem_start, e_offset, ex):
+    for e in range(elem_start[b], elem_start[b + 1]):
+        if b_sphere[b]:
+            ox = oy = oz = 0.0
+        else:
+            ox, oy, oz = quat_rotate(bq[b], e_offset[e, 0], e_offset[e, 1], e_offset[e, 2])
+        ex[e, 0] = bx[b, 0] + ox
+        ex[e, 1] = bx[b, 1] + oy
+        ex[e, 2] = bx[b, 2] + oz
+
+
 @njit(cache=True, parallel=True)
 def kick_drift(dt, gravity, drag_rate, bx, bv, bw, bq, bL, bf, bt, b_mass, b_inertia, b_sphere,
                elem_start, e_offset, ex, ex_ref, disp2):
@@ -97,15 +109,9 @@ def kick_drift(dt, gravity, drag_rate, bx, bv, bw, bq, bL, bf, bt, b_mass, b_ine
             quat_advance(q, wm[0], wm[1], wm[2], dt, q)
             w1 = omega_from_momentum(q, bL[b], b_inertia[b])
             bw[b, 0], bw[b, 1], bw[b, 2] = w1[0], w1[1], w1[2]
+        _place_body_elements(b, bx, bq, b_sphere, elem_start, e_offset, ex)
         worst = 0.0
         for e in range(elem_start[b], elem_start[b + 1]):
-            if b_sphere[b]:
-                ox = oy = oz = 0.0
-            else:
-                ox, oy, oz = quat_rotate(bq[b], e_offset[e, 0], e_offset[e, 1], e_offset[e, 2])
-            ex[e, 0] = bx[b, 0] + ox
-            ex[e, 1] = bx[b, 1] + oy
-            ex[e, 2] = bx[b, 2] + oz
             d0 = ex[e, 0] - ex_ref[e, 0]
             d1 = ex[e, 1] - ex_ref[e, 1]
             d2 = ex[e, 2] - ex_ref[e, 2]
@@ -150,11 +156,21 @@ def collect_and_kick(dt, gravity, drag_rate, bv, bw, bq, bL, bf, bt, b_mass, b_i
 def place_elements(bx, bq, b_sphere, elem_start, e_offset, ex):
     """Element positions from body poses (after loading or editing a state)."""
     for b in prange(bx.shape[0]):
-        for e in range(elem_start[b], elem_start[b + 1]):
-            if b_sphere[b]:
-                ox = oy = oz = 0.0
-            else:
-                ox, oy, oz = quat_rotate(bq[b], e_offset[e, 0], e_offset[e, 1], e_offset[e, 2])
-            ex[e, 0] = bx[b, 0] + ox
-            ex[e, 1] = bx[b, 1] + oy
-            ex[e, 2] = bx[b, 2] + oz
+        _place_body_elements(b, bx, bq, b_sphere, elem_start, e_offset, ex)
+
+
+def quat_matrix(q) -> np.ndarray:
+    """Rotation matrix of the unit quaternion (w, x, y, z) (numpy, outside the kernels)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def quat_multiply(a, b) -> np.ndarray:
+    """Hamilton product a * b (rotate by b, then by a)."""
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])

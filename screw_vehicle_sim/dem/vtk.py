@@ -33,6 +33,8 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from .integrate import quat_matrix
+
 VTK_VERTEX = 1
 VTK_TRIANGLE = 5
 _HEADER = np.dtype("<u8")  # matches header_type="UInt64"
@@ -156,15 +158,6 @@ class PvdCollection:
 
 
 # ---------------------------------------------------------------------------- simulation output
-def quaternion_matrix(q) -> np.ndarray:
-    """Rotation matrix of the unit quaternion q = (w, x, y, z) (same convention as
-    ``integrate.quat_rotate``)."""
-    w, x, y, z = np.asarray(q, float)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
 def particle_point_data(sim) -> dict:
     """Per-element arrays of the simulation's particles (copies; the state is not touched)."""
     p = sim.particles
@@ -178,7 +171,7 @@ def world_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     vertices, faces, bodies, n_vertices = [], [], [], 0
     for k, m in enumerate(meshes):
         g = m.geometry
-        vertices.append(g.vertices @ quaternion_matrix(m.orientation).T + np.asarray(m.position, float))
+        vertices.append(g.vertices @ quat_matrix(np.asarray(m.orientation, float)).T + np.asarray(m.position, float))
         faces.append(g.faces + n_vertices)
         bodies.append(np.full(g.n_faces, k, np.int64))
         n_vertices += g.vertices.shape[0]
