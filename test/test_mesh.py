@@ -87,7 +87,6 @@ def test_rotating_mesh_drags_the_sphere_along_its_surface_velocity():
                         planes=[], meshes=[plate])
     sim.step(300)  # normal contact settled, still sliding (slip speed ~ omega rho = 0.1 m/s)
     f = sim.particles.f[0]
-    m = sim.particles.mass[0]
     x = sim.particles.x[0]
     surface_v = np.cross([0, 0, omega], [x[0], x[1], 0.0])
     slip = surface_v - (sim.particles.v[0] + np.cross(sim.particles.w[0], [0, 0, -R]))

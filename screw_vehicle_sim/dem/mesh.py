@@ -200,7 +200,7 @@ def world_vertices(local, body_of_vertex, pos, quat, out):
 @njit(cache=True, parallel=True)
 def _scan_candidates(verts, faces, ex, er, skin, reach, origin, cell_size, dims, cell_start, cell_items,
                      tri_start, tri_elem, count_only):
-    nx, ny, nz = dims[0], dims[1], dims[2]
+    nx, ny = dims[0], dims[1]
     for t in prange(faces.shape[0]):
         a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
         lo = np.empty(3, np.int64)
