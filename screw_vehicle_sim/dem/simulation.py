@@ -153,7 +153,7 @@ class DemSimulation:
             self.threads = 1 if p.n_elements < SMALL_SYSTEM_ELEMENTS else None
         self.dt = resolve_timestep(params, p.e_radius, p.e_material, table)
         t_r, r_min = critical_timestep(p.e_radius, p.e_material, table)
-        log.debug("time step %.4g s = %.1f %% of the Rayleigh time %.4g s (smallest radius %.4g mm)",
+        log.info("time step %.4g s = %.1f %% of the Rayleigh time %.4g s (smallest radius %.4g mm)",
                   self.dt, 100 * self.dt / t_r, t_r, r_min * 1e3)
         self.gravity = np.array(params.gravity_m_s2, float)
         self.skin = params.skin_m
