@@ -5,8 +5,8 @@
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
 beads (spheres, Hertz-Mindlin, rolling friction, 5 frictional walls, dt 4.84e-6 s, skin
 0.4 mm), printed as ``dem N=... threads=... psps=...``, and, in the same run, the LAMMPS
-GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, so that our figure
-is quoted as a ratio measured on the same machine at the same time.
+GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, interleaved repeat by
+repeat, so that our figure is quoted as a ratio measured on the same machine at the same time.
 """
 from __future__ import annotations
 
@@ -47,17 +47,18 @@ def find_lammps_dir() -> Path | None:
     return None
 
 
-def run_lammps(lammps_dir: Path, sizes, repeats: int, work: str) -> dict:
-    """Run the peer script (it settles and caches its beds); {(N, ranks): psps}."""
-    env = dict(os.environ, CASES="r1 r2", REPEATS=str(repeats), WORK=work)
-    proc = subprocess.run(["bash", str(lammps_dir / "run.sh"), *map(str, sizes)], env=env,
-                          capture_output=True, text=True)
+def run_lammps(lammps_dir: Path, n: int, threads, work: str) -> dict:
+    """One repeat of the peer script's cases r<threads> at size n (it settles and caches its
+    beds on first use); {ranks: psps}."""
+    cases = " ".join(f"r{t}" for t in threads)
+    env = dict(os.environ, CASES=cases, REPEATS="1", WORK=work)
+    proc = subprocess.run(["bash", str(lammps_dir / "run.sh"), str(n)], env=env, capture_output=True, text=True)
     out = {}
     for line in proc.stdout.splitlines():
         m = LAMMPS_LINE.match(line)
         if m:
             print(line, flush=True)
-            out[(int(m.group(1)), int(m.group(2)))] = float(m.group(4))
+            out[int(m.group(2))] = float(m.group(4))
     if proc.returncode != 0:
         print(f"# lammps run.sh failed (exit {proc.returncode}): {proc.stderr[-2000:]}", file=sys.stderr)
     return out
@@ -103,36 +104,48 @@ def time_dem(particles, side: float, threads: int, steps: int, warm: int) -> tup
 
 
 def bench_dem(args) -> None:
+    """Per size, ``repeats`` rounds of [LAMMPS r1, r2; ours 1, 2 threads] back to back, so that
+    each ratio pairs figures taken under the same machine load; medians are printed."""
     lammps_dir = None if args.no_lammps else (Path(args.lammps_dir) if args.lammps_dir else find_lammps_dir())
     print(f"# numba {numba.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus, "
           f"NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}", flush=True)
-    peer = {}
     if lammps_dir is not None:
-        print(f"# running the LAMMPS peer benchmark in {lammps_dir} (settles its beds on first use)", flush=True)
-        peer = run_lammps(lammps_dir, args.sizes, args.repeats, args.work)
+        print(f"# LAMMPS peer benchmark: {lammps_dir} (installs and settles its beds on first use)", flush=True)
     for n in args.sizes:
-        beds = sorted(glob.glob(os.path.join(args.work, f"bed_{n}_*.data")))
-        if beds:
-            source = f"LAMMPS bed {beds[-1]}"
-            load = lambda: load_bed_file(beds[-1])  # noqa: E731
-        else:
-            source = "our own settled bed (no LAMMPS bed found)"
-            load = own_bed(n)
-        print(f"# N={n}: {source}", flush=True)
-        for th in args.threads:
-            rates, sim = [], None
-            for _ in range(args.repeats):
+        ours = {th: [] for th in args.threads}
+        peer = {th: [] for th in args.threads}
+        sim = None
+        for _ in range(args.repeats):
+            if lammps_dir is not None:
+                got = run_lammps(lammps_dir, n, args.threads, args.work)
+                for th in args.threads:
+                    peer[th].append(got.get(th, float("nan")))
+            load = _bed_loader(n, args.work)
+            for th in args.threads:
                 particles, side = load()
                 rate, sim = time_dem(particles, side, th, args.steps, args.warm)
-                rates.append(rate)
-            med = statistics.median(rates)
-            pairs = sim.pair_j.shape[0] / n
-            contacts = 2 * len(sim.contact_pairs()[0]) / n
-            ref = peer.get((n, th))
-            ratio = f" ratio_vs_lammps_{th}rank={med / ref:.3f}" if ref else ""
-            print(f"dem N={n} threads={th} psps={med:.4g} psps_min={min(rates):.4g} psps_max={max(rates):.4g} "
-                  f"reps={len(rates)} steps={args.steps} half_neighs/atom={pairs:.3f} "
+                ours[th].append(rate)
+        pairs = sim.pair_j.shape[0] / n
+        contacts = 2 * len(sim.contact_pairs()[0]) / n
+        for th in args.threads:
+            rates = ours[th]
+            ratio = ""
+            if peer[th] and not any(np.isnan(peer[th])):
+                paired = statistics.median(o / p for o, p in zip(rates, peer[th]))
+                ratio = (f" lammps_{th}rank_psps={statistics.median(peer[th]):.4g}"
+                         f" ratio_vs_lammps_{th}rank={paired:.3f}")
+            print(f"dem N={n} threads={th} psps={statistics.median(rates):.4g} psps_min={min(rates):.4g} "
+                  f"psps_max={max(rates):.4g} reps={len(rates)} steps={args.steps} half_neighs/atom={pairs:.3f} "
                   f"contacts/bead={contacts:.3f} list_builds={sim.n_rebuilds}{ratio}", flush=True)
+
+
+def _bed_loader(n: int, work: str):
+    beds = sorted(glob.glob(os.path.join(work, f"bed_{n}_*.data")))
+    if beds:
+        print(f"# N={n}: LAMMPS bed {beds[-1]}", flush=True)
+        return lambda: load_bed_file(beds[-1])
+    print(f"# N={n}: our own settled bed (no LAMMPS bed in {work})", flush=True)
+    return own_bed(n)
 
 
 def main(argv=None) -> int:
