@@ -88,19 +88,22 @@ class CoupledCraft:
     def _mean_wrench(self):
         """Step the DEM one interval; mean force, torque about the craft's centre of mass
         and axial torque on each rotor, exerted by the particles."""
-        force = np.zeros(3)
-        torque = np.zeros(3)
-        rotor = np.zeros(len(self.inertia.rotors))
-        axes = [quat_matrix(self.state.q) @ np.asarray(r.axis, float) for r in self.inertia.rotors]
+        n_mesh = len(self.meshes)
+        force, torque, own = np.zeros((n_mesh, 3)), np.zeros((n_mesh, 3)), np.zeros((n_mesh, 3))
         for _ in range(self.coupling_steps):
             self.dem.step(1)
-            for part, mesh in zip(self.parts, self.meshes):
-                force += mesh.force
-                torque += mesh.torque + np.cross(mesh.position - self.state.x, mesh.force)
-                if part.rotor is not None:
-                    rotor[part.rotor] += mesh.torque @ axes[part.rotor]
+            w = self.dem.mesh_wrench  # force, torque about each mesh's own position
+            arm = np.array([m.position for m in self.meshes]) - self.state.x
+            force += w[:, :3]
+            own += w[:, 3:]
+            torque += np.cross(arm, w[:, :3])
         n = self.coupling_steps
-        return force / n, torque / n, rotor / n
+        R = quat_matrix(self.state.q)
+        rotor = np.zeros(len(self.inertia.rotors))
+        for k, part in enumerate(self.parts):
+            if part.rotor is not None:  # a rotor mesh's position is on its axis
+                rotor[part.rotor] += own[k] @ (R @ np.asarray(self.inertia.rotors[part.rotor].axis, float))
+        return force.sum(axis=0) / n, (own + torque).sum(axis=0) / n, rotor / n
 
     def step(self, n_intervals: int = 1) -> None:
         """Advance ``n_intervals`` coupling intervals."""

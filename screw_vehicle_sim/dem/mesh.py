@@ -197,6 +197,18 @@ def world_vertices(local, body_of_vertex, pos, quat, out):
         out[k, 2] = pos[b, 2] + rz
 
 
+@njit(cache=True)
+def face_normals(world, faces, out):
+    """Unit outward normals of the triangles (counter-clockwise seen from outside)."""
+    for t in range(faces.shape[0]):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        ux, uy, uz = world[b, 0] - world[a, 0], world[b, 1] - world[a, 1], world[b, 2] - world[a, 2]
+        vx, vy, vz = world[c, 0] - world[a, 0], world[c, 1] - world[a, 1], world[c, 2] - world[a, 2]
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        inv = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
+        out[t, 0], out[t, 1], out[t, 2] = nx * inv, ny * inv, nz * inv
+
+
 @njit(cache=True, parallel=True)
 def _scan_candidates(verts, faces, ex, er, skin, reach, origin, cell_size, dims, cell_start, cell_items,
                      tri_start, tri_elem, count_only):

@@ -22,6 +22,7 @@ from ..errors import ConfigError, TimestepError
 from . import forces, integrate, mesh as meshmod, neighbor
 from .contact import rayleigh_time
 from .params import DemParams, MaterialTable, history_mode
+from .particles import Particles, concatenate
 
 log = logging.getLogger(__name__)
 
@@ -165,6 +166,8 @@ class DemSimulation:
         self.n_rebuilds = 0
         self._plane_arrays()
         self._mesh = _concat_meshes(self.meshes)
+        self._mesh_reach = [m.geometry.bounding_radius() for m in self.meshes]
+        self.mesh_wrench = np.zeros((len(self.meshes), 6))
         self._face_normals = np.zeros((self._mesh.faces.shape[0], 3))
         self._allocate_element_state()
         if _restore is not None:
@@ -225,17 +228,16 @@ class DemSimulation:
         pos, quat, *_ = self._mesh_pose_arrays()
         m = self._mesh
         meshmod.world_vertices(m.local, m.vertex_body, pos, quat, m.world)
-        tri = m.world[m.faces]
-        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        self._face_normals = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+        meshmod.face_normals(m.world, m.faces, self._face_normals)
 
     def _mesh_displacement(self) -> float:
         """Upper bound of any mesh vertex's displacement since the candidate build [m]."""
         worst = 0.0
-        for m, (p0, q0) in zip(self.meshes, self._mesh_ref):
+        for m, (p0, q0), reach in zip(self.meshes, self._mesh_ref, self._mesh_reach):
             dq = abs(float(np.dot(q0, m.orientation)))
             angle = 2.0 * math.acos(min(1.0, dq))
-            worst = max(worst, float(np.linalg.norm(m.position - p0)) + angle * m.geometry.bounding_radius())
+            d = m.position - p0
+            worst = max(worst, math.sqrt(float(d @ d)) + angle * reach)
         return worst
 
     # ------------------------------------------------------------------ neighbour lists
@@ -280,6 +282,57 @@ class DemSimulation:
         self._mesh_ref = [(m.position.copy(), m.orientation.copy()) for m in self.meshes]
         self._mesh_particle_disp = particle_disp
 
+    def exchange_particles(self, keep, added: Particles | None = None, planes=None) -> None:
+        """Drop the bodies where ``keep`` is false, append ``added`` (at rest, no contacts yet)
+        and optionally replace the planes (same number, so their springs carry over).
+
+        The contact springs of every pair of kept bodies, and their plane and mesh springs,
+        carry over unchanged: a moving window that recycles a slab of grains disturbs nothing
+        else in the bed. Body ids of kept bodies are kept; added bodies get new ids.
+        """
+        p = self.particles
+        keep = np.asarray(keep, bool)
+        if keep.shape != (p.n_bodies,):
+            raise ValueError(f"keep must have one entry per body ({p.n_bodies}), got shape {keep.shape}")
+        if planes is not None:
+            planes = list(planes)
+            if len(planes) != len(self.planes):
+                raise ValueError(f"planes: expected {len(self.planes)} planes, got {len(planes)}")
+            self.planes = planes
+            self._plane_arrays()
+        keep_e = np.repeat(keep, np.diff(p.elem_start))
+        # old element index -> new (kept elements keep their order; -1 for dropped)
+        new_of_old = np.full(p.n_elements, -1, np.int64)
+        new_of_old[keep_e] = np.arange(int(keep_e.sum()))
+        # the half list restricted to kept pairs, renumbered, as the "old" list of _rebuild
+        i = np.repeat(np.arange(p.n_elements), np.diff(self.pair_start))
+        both = keep_e[i] & keep_e[self.pair_j]
+        ni, nj = new_of_old[i[both]], new_of_old[self.pair_j[both]]
+        kept = p.subset(keep)
+        new_ids = [p.ids[keep]]
+        parts = [kept]
+        if added is not None and added.n_bodies:
+            parts.append(added)
+            new_ids.append(p.ids.max() + 1 + np.arange(added.n_bodies))
+        merged = concatenate(parts)
+        merged.ids = np.concatenate(new_ids).astype(np.int64)
+        merged.f[kept.n_bodies:] = 0.0  # no contacts yet: the first half-kick is gravity's alone
+        merged.t[kept.n_bodies:] = 0.0
+        n_e = merged.n_elements
+        start = np.zeros(n_e + 1, np.int64)
+        np.cumsum(np.bincount(ni, minlength=n_e), out=start[1:])
+        order = np.argsort(ni, kind="stable")
+        old_state = {name: getattr(self, name)[keep_e] for name in
+                     ("plane_hist", "slot_key", "slot_body", "slot_hist", "slot_normal", "slot_force", "slot_torque")}
+        self.particles = merged
+        self._allocate_element_state()
+        n_kept = int(keep_e.sum())
+        for name, value in old_state.items():
+            getattr(self, name)[:n_kept] = value
+        self.pair_start, self.pair_j, self.pair_hist = start, nj[order], self.pair_hist[both][order]
+        self._rebuild()
+        self._rebuild_mesh_candidates()
+
     # ------------------------------------------------------------------ the step
     def _forces(self):
         p, t = self.particles, self.table
@@ -305,6 +358,7 @@ class DemSimulation:
         if self.meshes:
             wr = meshmod.mesh_wrenches(self.mesh_active, self.slot_body, self.slot_force,
                                        self.slot_torque, len(self.meshes))
+            self.mesh_wrench = wr  # (n_meshes, 6): force, torque about each mesh's position
             for k, mb in enumerate(self.meshes):
                 mb.force = wr[k, :3].copy()
                 mb.torque = wr[k, 3:].copy()

@@ -1,0 +1,36 @@
+# Coarse craft run, for tests and quick looks: the paper's materials and protocol on a bed of
+# 8 mm glass spheres instead of 2 mm two-sphere grains.
+# Why 8 mm: the cost of a bed of given volume grows as d^-4 (d^-3 grains, time step ~ d), so
+# 8 mm is 256 x cheaper than 2 mm; it is the largest grain that still fits the screws' flight
+# gaps (P4: 40/2 - 3 = 17 mm between flights, two grains). Spheres, not clumps, to halve the
+# elements; the clumps' shape resistance is lost, which is one reason the coarse slip differs
+# from `paper` (docs/reproduction.md gives by how much).
+# Bed: 0.20 m wide, the lab bed's width (paper section 2.1); 0.30 m long with a moving window so
+# a run of any length keeps about 6000 grains; 45 mm (5-6 grains) deep, twice the screws' sinkage.
+materials_file: materials
+bed:
+  length_m: 0.30
+  width_m: 0.20
+  depth_m: 0.045
+  wall_material: glass
+  seed: 12345
+  particles:
+    shape: sphere
+    mean_diameter_m: 0.008
+    diameter_std_m: 0.0004
+    material: glass
+  dem:
+    timestep_s: null          # 15 % of the Rayleigh time of the smallest grain (1.9e-5 s)
+    rayleigh_fraction: 0.15
+    skin_m: 0.0016            # 0.2 d, as in the default bed
+craft:
+  screw: P6
+run:
+  rpm: 60
+  duration_s: 2.5             # the paper's simulated duration (2.5-3 s)
+  gravity: earth
+  coupling_steps: 10          # coupling interval 1.9e-4 s; halving it changes the velocity < 2 % (test)
+  moving_window:
+    enabled: true
+    ahead_m: 0.04             # five grains of undisturbed bed ahead of the screw tips
+    slab_m: 0.04

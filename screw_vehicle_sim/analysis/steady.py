@@ -1,0 +1,107 @@
+"""Steady state of a run: when the craft's velocity stops changing, and what it is then.
+
+The lab's velocity is distance travelled over time (paper section 2.1, OptiTrack); the paper's
+simulations ran 2.5-3 s, "enough to reach steady velocity", and used the settled part. Here:
+
+* Local velocity: least-squares slope of position over a sliding window of length
+  W = max(``window_s``, ``min_half_turns`` x 30/|rpm|). A double-flight screw's thrust pulses
+  twice per turn, so W spans whole pulses and the local velocity does not ripple with them.
+* Reference: the local velocity of the last window (the run ends in steady state, or no
+  steady state is found).
+* Criterion: the steady part starts at the earliest window after which every local velocity
+  stays within max(``tolerance`` x |v_ref|, ``floor_m_s``) of the reference.
+* Steady velocity: distance over time across the steady part, [t_start, t_end], as the lab
+  measures it. If the steady part is shorter than ``min_duration_s`` the run has not
+  reached steady state: ``reached`` is false and the velocity is NaN, never a transient value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import Field
+
+from ..config import Params
+
+
+class SteadyParams(Params):
+    window_s: float = Field(default=0.2, gt=0.0, le=60.0)
+    min_half_turns: float = Field(default=1.0, ge=0.0, le=100.0)  # thrust pulses per window
+    tolerance: float = Field(default=0.10, gt=0.0, lt=1.0)  # relative band around the reference
+    floor_m_s: float = Field(default=1.0e-3, ge=0.0)  # absolute band for a craft nearly at rest
+    min_duration_s: float = Field(default=0.5, gt=0.0)
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    reached: bool
+    start_s: float
+    end_s: float
+    velocity_m_s: float  # distance / time over [start_s, end_s]; NaN if not reached
+    window_s: float  # W actually used
+    band_m_s: float
+    reason: str = ""
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+def window_length_s(params: SteadyParams, rpm: float) -> float:
+    pulse = 30.0 / abs(rpm) if rpm else 0.0
+    return max(params.window_s, params.min_half_turns * pulse)
+
+
+def local_velocity(t, s, window_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(window start times, least-squares slopes of s(t)) for every window [t_k, t_k + W]."""
+    t = np.asarray(t, float)
+    s = np.asarray(s, float)
+    ends = np.searchsorted(t, t + window_s * (1.0 + 1e-9), side="right")  # one past the last sample
+    valid = np.nonzero(t[ends - 1] - t >= window_s * (1.0 - 1e-6))[0]  # windows the series covers
+    # cumulative sums give each window's regression in O(1)
+    c = [np.concatenate([[0.0], np.cumsum(a)]) for a in (np.ones_like(t), t, s, t * t, t * s)]
+    lo, hi = valid, ends[valid]
+    n, st, ss, stt, sts = (ci[hi] - ci[lo] for ci in c)
+    denom = n * stt - st * st
+    slope = np.where(denom > 0, (n * sts - st * ss) / np.where(denom > 0, denom, 1.0), np.nan)
+    return t[lo], slope
+
+
+def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> SteadyState:
+    """Steady part of the displacement series ``s(t)`` [m] of a run at ``rpm`` (module doc)."""
+    t = np.asarray(t, float)
+    s = np.asarray(s, float)
+    if t.ndim != 1 or t.shape != s.shape or t.shape[0] < 3:
+        raise ValueError("steady_state needs matching 1-D time and position series of >= 3 samples")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("steady_state: times must increase strictly")
+    w = window_length_s(params, rpm)
+    nan = float("nan")
+    starts, v = local_velocity(t, s, w)
+    if starts.shape[0] == 0:
+        return SteadyState(False, nan, float(t[-1]), nan, w, nan,
+                           f"run of {t[-1] - t[0]:.3g} s is shorter than one window ({w:.3g} s)")
+    v_ref = float(v[-1])
+    band = max(params.tolerance * abs(v_ref), params.floor_m_s)
+    outside = np.nonzero(np.abs(v - v_ref) > band)[0]
+    k = int(outside[-1]) + 1 if outside.shape[0] else 0
+    start = float(starts[k])
+    end = float(t[-1])
+    if end - start < params.min_duration_s:
+        return SteadyState(False, start, end, nan, w, band,
+                           f"steady part {end - start:.3g} s < min_duration_s = {params.min_duration_s} s")
+    i0 = int(np.searchsorted(t, start))
+    velocity = (s[-1] - s[i0]) / (t[-1] - t[i0])
+    return SteadyState(True, float(t[i0]), end, float(velocity), w, band)
+
+
+def no_slip_velocity_m_s(pitch_m: float, rpm: float) -> float:
+    """Speed of a screw advancing one pitch per turn, as a bolt in a nut [m/s]."""
+    return pitch_m * abs(rpm) / 60.0
+
+
+def travel_ratio(velocity_m_s: float, pitch_m: float, rpm: float) -> float:
+    """Actual over no-slip velocity (the paper's 'slip' slope; 1 - slip). NaN at 0 rpm."""
+    vns = no_slip_velocity_m_s(pitch_m, rpm)
+    return velocity_m_s / vns if vns > 0 else math.nan

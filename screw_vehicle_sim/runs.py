@@ -1,0 +1,373 @@
+"""A craft run, the paper's protocol: ``run(config) -> RunResult``.
+
+1. The bed is prepared (or loaded from the cache) at the run's gravity: a lunar run settles
+   its own lunar bed, as the paper's EDEM runs did.
+2. The craft, level and heading +x, is placed with its rearmost point ``rear_clearance_m``
+   ahead of the rear wall, centred across the bed, its lowest point ``drop_gap_m`` above the
+   highest grain under its footprint ("a negligible but non-zero distance above the bed").
+3. It is released; from ``motor_start_s`` the host sends both firmware channels the
+   set-point every ``command_period_s`` (the firmware's watchdog stops motors after 2 s of
+   silence), each screw spinning the way that drives forward.
+4. DEM and multi-body advance together (``craft.coupling``) for ``duration_s``; a sample of
+   every coupling interval is kept (see ``RunResult.series``).
+5. Steady state (``analysis.steady``) on the forward displacement of the centre of mass gives
+   the steady velocity; slip and power follow over the same window.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, steady_state, travel_ratio
+from .config import Params, load
+from .craft.assembly import CraftModel, CraftParams, build_craft
+from .craft.coupling import CoupledCraft, part_pose
+from .craft.drives import CraftDrives
+from .craft.geometry import screw_preset
+from .craft.rigid_body import initial_state
+from .dem.bed import BedParams, SettledBed, prepare_bed
+from .dem.integrate import place_elements, quat_matrix
+from .dem.moving_window import MovingWindow, MovingWindowParams
+from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, gravity_vector, material_table
+from .dem.simulation import DemSimulation, resolve_timestep
+from .drive.chain import check_rpm
+from .errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+
+class RunParams(Params):
+    # joint rpm of both screws, positive = forward (each screw turns its own forward way)
+    rpm: float = Field(default=60.0, ge=-200.0, le=200.0)
+    duration_s: float = Field(default=2.5, gt=0.0, le=600.0)
+    # gravity: a preset name or a magnitude [m/s^2]; replaces bed.dem.gravity_m_s2
+    gravity: Literal["earth", "moon", "ceres"] | float = "earth"
+    motor_start_s: float = Field(default=0.0, ge=0.0)
+    command_period_s: float = Field(default=0.5, gt=0.0, lt=2.0)  # < the firmware's 2 s watchdog
+    drop_gap_m: float = Field(default=5.0e-4, ge=0.0, le=0.1)
+    rear_clearance_m: float = Field(default=0.01, ge=0.0, le=1.0)
+    coupling_steps: int = Field(default=10, ge=1, le=1000)
+    log_every_s: float = Field(default=10.0, gt=0.0)  # wall-clock seconds between progress lines
+    steady: SteadyParams = Field(default_factory=SteadyParams)
+    moving_window: MovingWindowParams = Field(default_factory=MovingWindowParams)
+
+    @model_validator(mode="after")
+    def _positive_gravity(self):
+        if not isinstance(self.gravity, str) and not (0.0 < self.gravity <= 100.0):
+            raise ValueError(f"run.gravity: a preset {sorted(GRAVITY_PRESETS_M_S2)} or a magnitude "
+                             f"in (0, 100] m/s^2 (got {self.gravity})")
+        return self
+
+    @property
+    def gravity_m_s2(self) -> float:
+        return GRAVITY_PRESETS_M_S2[self.gravity] if isinstance(self.gravity, str) else float(self.gravity)
+
+
+class RunConfig(Params):
+    """config/run_*.yaml: bed, craft and protocol of one run."""
+
+    materials_file: str = "materials"
+    bed: BedParams
+    craft: CraftParams = Field(default_factory=CraftParams)
+    run: RunParams = Field(default_factory=RunParams)
+    cache_dir: str | None = None
+
+    def with_overrides(self, **run_fields) -> "RunConfig":
+        """A copy with some ``run`` fields (or ``screw``) replaced, validated again."""
+        data = self.model_dump()
+        if "screw" in run_fields:
+            data["craft"]["screw"] = run_fields.pop("screw")
+        data["run"].update(run_fields)
+        return RunConfig.model_validate(data)
+
+
+def load_run_config(path, overrides: dict | None = None) -> RunConfig:
+    return load(RunConfig, path, overrides)
+
+
+# --------------------------------------------------------------------------- result
+
+@dataclass
+class RunResult:
+    """Time series (one sample per coupling interval) and the run's summary figures.
+
+    ``series``: ``time_s``; craft centre of mass ``position_m`` (n, 3), ``orientation``
+    (n, 4; w, x, y, z), ``velocity_m_s``, ``angular_velocity_rad_s`` (world frame), ``yaw_rad``;
+    per screw (n, 2; left, right): ``screw_rpm`` (joint speed, forward positive),
+    ``screw_torque_nm`` (motor torque on the joint), ``screw_current_a``, ``screw_power_w``
+    (mechanical), ``encoder_ticks``, ``rpm_setpoint``; ``grain_force_n`` (n, 3; the grains'
+    mean force on the craft over the interval); DEM statistics ``n_particles``,
+    ``n_mesh_contacts``, ``n_list_builds``, ``wall_s``.
+    """
+
+    config: RunConfig
+    series: dict[str, np.ndarray]
+    summary: dict
+    steady: SteadyState
+    info: dict = field(default_factory=dict)
+
+    def save(self, out_dir) -> Path:
+        """``run.npz`` (series), ``run.json`` (config, summary, info) and ``run.png``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(out / "run.npz", **self.series)
+        doc = {"config": self.config.model_dump(mode="json"), "summary": self.summary, "info": self.info}
+        (out / "run.json").write_text(json.dumps(doc, indent=2, default=_json_default))
+        plot_run(self, out / "run.png")
+        return out
+
+
+def _json_default(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(type(x).__name__)
+
+
+def plot_run(result: RunResult, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s, st = result.series, result.steady
+    t = s["time_s"]
+    fig, ax = plt.subplots(4, 1, figsize=(7, 9), sharex=True)
+    x0 = s["position_m"][0]
+    ax[0].plot(t, 1e3 * (s["position_m"][:, 0] - x0[0]), label="forward x")
+    ax[0].plot(t, 1e3 * (s["position_m"][:, 1] - x0[1]), label="lateral y")
+    ax[0].plot(t, 1e3 * (s["position_m"][:, 2] - x0[2]), label="vertical z")
+    ax[0].set_ylabel("displacement [mm]")
+    ax[0].legend(loc="upper left")
+    ax[1].plot(t, 1e3 * s["velocity_m_s"][:, 0], lw=0.6, color="0.6", label="instantaneous")
+    if st.reached:
+        ax[1].axhline(1e3 * st.velocity_m_s, color="C3", label=f"steady {1e3 * st.velocity_m_s:.1f} mm/s")
+    ax[1].axhline(1e3 * result.summary["no_slip_velocity_m_s"], color="k", ls="--", label="no slip")
+    ax[1].set_ylabel("forward velocity [mm/s]")
+    ax[1].legend(loc="lower right")
+    ax[2].plot(t, s["screw_rpm"][:, 0], label="left")
+    ax[2].plot(t, s["screw_rpm"][:, 1], label="right")
+    ax[2].plot(t, s["rpm_setpoint"][:, 0], "k--", lw=0.8, label="set-point")
+    ax[2].set_ylabel("screw speed [rpm]")
+    ax[2].legend(loc="lower right")
+    ax[3].plot(t, s["screw_power_w"].sum(axis=1))
+    ax[3].set_ylabel("mechanical power [W]")
+    ax[3].set_xlabel("time [s]")
+    for a in ax:
+        if st.reached:
+            a.axvspan(st.start_s, st.end_s, color="C2", alpha=0.1)
+    c = result.config
+    fig.suptitle(f"{c.craft.screw} at {c.run.rpm:g} rpm, g = {c.run.gravity_m_s2:g} m/s^2 "
+                 f"(shaded: steady window)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --------------------------------------------------------------------------- set-up
+
+def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
+    """The bed settled under the run's gravity (its own cache entry)."""
+    return bed.model_copy(update={"dem": bed.dem.model_copy(update={"gravity_m_s2": gravity_vector(gravity_m_s2)})})
+
+
+def craft_vertices(model: CraftModel, state) -> np.ndarray:
+    """All mesh vertices of the craft in the world frame [m]."""
+    out = []
+    for part in model.parts:
+        pos, q, _, _ = part_pose(part, state, model.inertia)
+        out.append(part.geometry.vertices @ quat_matrix(q).T + pos)
+    return np.concatenate(out)
+
+
+def place_craft(model: CraftModel, bed: SettledBed, params: RunParams):
+    """Initial state per the protocol (module doc, step 2)."""
+    at_origin = initial_state(model.inertia, x=(0.0, 0.0, 0.0))
+    v = craft_vertices(model, at_origin)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    x = bed.box_lo[0] + params.rear_clearance_m - lo[0]
+    y = 0.5 * (bed.box_lo[1] + bed.box_hi[1])
+    if x + hi[0] > bed.box_hi[0] or hi[1] - lo[1] > bed.box_hi[1] - bed.box_lo[1]:
+        raise ConfigError(f"bed: the craft ({hi[0] - lo[0]:.3g} x {hi[1] - lo[1]:.3g} m) does not fit on the "
+                          f"bed ({bed.box_hi[0] - bed.box_lo[0]:.3g} x {bed.box_hi[1] - bed.box_lo[1]:.3g} m) "
+                          f"with run.rear_clearance_m = {params.rear_clearance_m}; make bed.length_m/width_m larger")
+    p = bed.particles
+    ex = np.empty((p.n_elements, 3))
+    place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
+    under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))
+    surface = float((ex[under, 2] + p.e_radius[under]).max()) if under.any() else float(bed.box_lo[2])
+    z = surface + params.drop_gap_m - model.lowest_point_m
+    return initial_state(model.inertia, x=(x, y, z)), (lo, hi)
+
+
+def _git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+# --------------------------------------------------------------------------- the run
+
+class _Recorder:
+    def __init__(self):
+        self.rows: dict[str, list] = {}
+
+    def add(self, **values):
+        for k, v in values.items():
+            self.rows.setdefault(k, []).append(np.asarray(v).copy() if isinstance(v, np.ndarray) else v)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: np.asarray(v) for k, v in self.rows.items()}
+
+
+def yaw_rad(q) -> np.ndarray:
+    """Heading about +z of orientations (w, x, y, z), (n, 4) -> (n,)."""
+    q = np.atleast_2d(q)
+    w, x, y, z = q.T
+    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams | None = None,
+        bed: SettledBed | None = None) -> RunResult:
+    """Run the protocol of the module doc. ``bed`` skips preparation (it must be at the run's
+    gravity); ``materials`` replaces ``config.materials_file``."""
+    rp = config.run
+    check_rpm(config.craft.drive, rp.rpm)
+    g = rp.gravity_m_s2
+    materials = materials or load(MaterialsParams, config.materials_file)
+    table = material_table(materials)
+    bed_params = bed_at_gravity(config.bed, g)
+    if bed is None:
+        bed = prepare_bed(bed_params, materials, cache_dir=config.cache_dir, progress=progress)
+    elif not np.allclose(bed.params.dem.gravity_m_s2, bed_params.dem.gravity_m_s2):
+        raise ConfigError(f"bed was settled at gravity {bed.params.dem.gravity_m_s2}, the run is at {g} m/s^2")
+    model = build_craft(config.craft, table)
+    state, (lo, hi) = place_craft(model, bed, rp)
+    wall = table.index(config.bed.wall_material)
+    window = MovingWindow.from_bed(rp.moving_window, bed.particles, bed.box_lo, bed.box_hi, wall)
+    particles = bed.particles.subset(np.ones(bed.particles.n_bodies, bool))  # the cached bed stays as it was
+    dt = resolve_timestep(bed_params.dem, particles.e_radius, particles.e_material, table)
+    drives = CraftDrives(config.craft.drive, interval_s=rp.coupling_steps * dt)
+
+    def dem_factory(meshes):
+        return DemSimulation(particles, table, bed_params.dem, planes=window.planes(), meshes=meshes)
+
+    craft = CoupledCraft(dem_factory, list(model.parts), model.inertia, state, drives,
+                         coupling_steps=rp.coupling_steps)
+    signs = np.array([m.forward_spin_sign for m in model.mounts], float)
+    pitch = screw_preset(config.craft.screw).pitch_m
+    n_intervals = int(math.ceil(rp.duration_s / craft.coupling_interval_s - 1e-9))
+    log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s (%d DEM steps of %.3g s), "
+             "%d particles", config.craft.screw, rp.rpm, g, rp.duration_s, n_intervals,
+             craft.coupling_interval_s, rp.coupling_steps, dt, particles.n_bodies)
+    rec = _Recorder()
+    wall0 = last_log = time.perf_counter()
+    next_command = rp.motor_start_s
+    setpoint = np.zeros(2)
+    for k in range(n_intervals):
+        t = craft.state.time_s
+        if t >= next_command - 1e-12:
+            setpoint = signs * rp.rpm
+            drives.command(setpoint)
+            next_command += rp.command_period_s
+        front, rear = craft.state.x[0] + hi[0], craft.state.x[0] + lo[0]
+        if window.needs_shift(front):
+            window.shift(craft.dem, rear)
+        craft.step(1)
+        st, dem = craft.state, craft.dem
+        drive = [s[-1] for s in drives.samples]
+        rec.add(time_s=st.time_s, position_m=st.x, orientation=st.q, velocity_m_s=st.v,
+                angular_velocity_rad_s=st.omega,
+                screw_rpm=signs * [d.screw_rpm for d in drive], screw_torque_nm=[d.joint_torque_nm for d in drive],
+                screw_current_a=[d.current_a for d in drive], screw_power_w=[d.mech_power_w for d in drive],
+                encoder_ticks=[d.encoder_ticks for d in drive], rpm_setpoint=signs * setpoint,
+                grain_force_n=craft.last_wrench[:3], n_particles=dem.particles.n_bodies,
+                n_mesh_contacts=int((dem.slot_key >= 0).sum()), n_list_builds=dem.n_rebuilds,
+                wall_s=time.perf_counter() - wall0)
+        if not np.all(np.isfinite(st.x)):
+            raise ConfigError(f"the craft's state became non-finite at t = {st.time_s:.4g} s; "
+                              f"lower run.coupling_steps (now {rp.coupling_steps})")
+        now = time.perf_counter()
+        if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
+            last_log = now
+            log.info("t = %.3f / %.3g s | real-time factor %.3g | %d particles | x = %.1f mm, v = %.1f mm/s, "
+                     "screw rpm %.1f / %.1f", st.time_s, rp.duration_s, st.time_s / (now - wall0),
+                     dem.particles.n_bodies, 1e3 * (st.x[0] - state.x[0]), 1e3 * st.v[0],
+                     rec.rows["screw_rpm"][-1][0], rec.rows["screw_rpm"][-1][1])
+    series = rec.arrays()
+    series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
+    wall_s = time.perf_counter() - wall0
+    return _summarise(config, series, pitch, model, g, wall_s, window,
+                      info=dict(dt_s=dt, coupling_interval_s=craft.coupling_interval_s,
+                                n_particles_start=particles.n_bodies, bed_file=str(bed.path or ""),
+                                bed_stats=bed.stats.as_dict(), git_revision=_git_revision(),
+                                craft_mass_kg=model.inertia.mass_kg))
+
+
+def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResult:
+    rp = config.run
+    t = series["time_s"]
+    x = series["position_m"]
+    st = steady_state(t, x[:, 0], rp.rpm, rp.steady)
+    sel = (t >= st.start_s) if st.reached else np.zeros(t.shape, bool)
+
+    def mean(a):
+        return float(np.mean(a[sel])) if sel.any() else float("nan")
+
+    v = st.velocity_m_s
+    power = mean(series["screw_power_w"].sum(axis=1))
+    summary = dict(
+        screw=config.craft.screw, rpm=rp.rpm, gravity_m_s2=g, duration_s=float(t[-1]),
+        steady_reached=st.reached, steady_start_s=st.start_s, steady_end_s=st.end_s,
+        steady_window_s=st.window_s, steady_note=st.reason,
+        steady_velocity_m_s=v, no_slip_velocity_m_s=no_slip_velocity_m_s(pitch, rp.rpm),
+        travel_ratio=travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
+        slip=1.0 - travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
+        steady_screw_rpm=[mean(series["screw_rpm"][:, 0]), mean(series["screw_rpm"][:, 1])],
+        steady_power_w=power,
+        cost_of_transport=power / (model.inertia.mass_kg * g * v) if st.reached and v > 0 else float("nan"),
+        yaw_drift_rad=float(series["yaw_rad"][-1] - series["yaw_rad"][0]),
+        yaw_rate_rad_s=float(np.polyfit(t[sel], series["yaw_rad"][sel], 1)[0]) if sel.sum() > 2 else float("nan"),
+        lateral_drift_m=float(x[-1, 1] - x[0, 1]),
+        sinkage_m=float(x[0, 2] - x[-1, 2]),
+        pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
+        wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
+        n_particles_max=int(series["n_particles"].max()), window_shifts=window.shifts,
+    )
+    return RunResult(config, series, summary, st, info)
+
+
+def _pitch_angle(q) -> float:
+    """Nose-up pitch of an orientation (w, x, y, z) [rad] (positive: tilted backwards)."""
+    w, x, y, z = q
+    return -math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+
+
+def format_summary(s: dict) -> str:
+    v = s["steady_velocity_m_s"]
+    lines = [f"{s['screw']} at {s['rpm']:g} rpm, g = {s['gravity_m_s2']:g} m/s^2, {s['duration_s']:.3g} s simulated "
+             f"in {s['wall_s']:.0f} s ({s['wall_s_per_sim_s']:.0f} s per simulated s)"]
+    if s["steady_reached"]:
+        lines.append(f"steady from {s['steady_start_s']:.2f} s: velocity {1e3 * v:.2f} mm/s, no-slip "
+                     f"{1e3 * s['no_slip_velocity_m_s']:.2f} mm/s, travel ratio {s['travel_ratio']:.3f} "
+                     f"(slip {s['slip']:.3f}), power {s['steady_power_w']:.3g} W, "
+                     f"cost of transport {s['cost_of_transport']:.3g}")
+    else:
+        lines.append(f"no steady state: {s['steady_note']}")
+    lines.append(f"yaw drift {math.degrees(s['yaw_drift_rad']):.2f} deg, lateral drift "
+                 f"{1e3 * s['lateral_drift_m']:.2f} mm, sinkage {1e3 * s['sinkage_m']:.2f} mm, "
+                 f"pitch at end {math.degrees(s['pitch_angle_end_rad']):.2f} deg")
+    return "\n".join(lines)
