@@ -5,13 +5,15 @@
 # gaps (P4: 40/2 - 3 = 17 mm between flights, two grains). Spheres, not clumps, to halve the
 # elements; the clumps' shape resistance is lost, which is one reason the coarse slip differs
 # from `paper` (docs/reproduction.md gives by how much).
-# Bed: 0.20 m wide, the lab bed's width (paper section 2.1); 0.30 m long with a moving window so
-# a run of any length keeps about 6000 grains; 45 mm (5-6 grains) deep, twice the screws' sinkage.
+# Bed: 0.20 m wide, the lab bed's width (paper section 2.1); 0.24 m long (the craft is 0.10 m
+# long) with a moving window, so a run of any length keeps about 7500 grains; 70 mm (9 grains)
+# deep: the craft sinks about 30 mm into these coarse grains at rest and digs in further while
+# driving (docs/reproduction.md); on a 45 mm bed its screws reach the floor within 2.5 s.
 materials_file: materials
 bed:
-  length_m: 0.30
+  length_m: 0.24
   width_m: 0.20
-  depth_m: 0.045
+  depth_m: 0.07
   wall_material: glass
   seed: 12345
   particles:

@@ -1,12 +1,15 @@
 """Benchmarks that print figures (never timed tests).
 
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
+    python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
 
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
 beads (spheres, Hertz-Mindlin, rolling friction, 5 frictional walls, dt 4.84e-6 s, skin
 0.4 mm), printed as ``dem N=... threads=... psps=...``, and, in the same run, the LAMMPS
 GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, interleaved repeat by
 repeat, so that our figure is quoted as a ratio measured on the same machine at the same time.
+
+``craft``: wall time per simulated second of a craft run (``bench_craft``).
 """
 from __future__ import annotations
 
@@ -139,6 +142,59 @@ def bench_dem(args) -> None:
                   f"contacts/bead={contacts:.3f} list_builds={sim.n_rebuilds}{ratio}", flush=True)
 
 
+def _step_cost_s(sim: DemSimulation, steps: int, warm: int) -> float:
+    sim.step(warm)
+    t0 = time.perf_counter()
+    sim.step(steps)
+    return (time.perf_counter() - t0) / steps
+
+
+def bench_craft(args) -> None:
+    """Wall time per simulated second of a craft run: measured for the coarse configuration,
+    extrapolated for ``paper`` from the cost model
+
+        wall per step = a x (DEM elements) + b
+
+    with a (seconds per element-step of the paper's 2 mm clumps, dt 4.84e-6 s) measured on the
+    small bed of those grains and b (the craft: meshes, coupling, drive chain, per step) measured
+    as the coarse run's step cost minus its bed's alone. Settling a craft-sized bed of 2 mm
+    clumps (2.5e5 grains) takes hours here, so the paper figure is a model, not a run."""
+    from .config import load
+    from .dem.bed import BedConfig, BedParams, particle_count, prepare_bed
+    from .runs import bed_at_gravity, load_run_config, run
+
+    cfg = load_run_config(args.config).with_overrides(log_every_s=1e9)
+    materials = load(MaterialsParams, cfg.materials_file)
+    table = material_table(materials)
+    bed = prepare_bed(bed_at_gravity(cfg.bed, cfg.run.gravity_m_s2), materials, cache_dir=cfg.cache_dir)
+    run(cfg.with_overrides(duration_s=0.005), materials=materials, bed=bed, progress=False)  # compile
+    r = run(cfg.with_overrides(duration_s=args.sim_s), materials=materials, bed=bed, progress=False)
+    steps = len(r.series["time_s"]) * cfg.run.coupling_steps
+    coupled = r.summary["wall_s"] / steps
+    n_el = bed.particles.n_elements
+    alone = _step_cost_s(DemSimulation(bed.particles, table, bed.params.dem,
+                                       planes=box_planes(bed.box_lo, bed.box_hi, table.index("glass"))), 1000, 100)
+    b = max(coupled - alone, 0.0)
+    print(f"craft config={args.config} screw={cfg.craft.screw} rpm={cfg.run.rpm:g} particles={bed.particles.n_bodies} "
+          f"elements={n_el} dt={r.info['dt_s']:.4g} sim_s={args.sim_s} wall_s_per_sim_s={r.summary['wall_s_per_sim_s']:.4g} "
+          f"step_ms={1e3 * coupled:.4g} bed_alone_step_ms={1e3 * alone:.4g} craft_overhead_ms={1e3 * b:.4g}", flush=True)
+    small = load(BedConfig, "bed_small")
+    sb = prepare_bed(small.bed, materials, cache_dir=cfg.cache_dir)
+    sim = DemSimulation(sb.particles, table, small.bed.dem,
+                        planes=box_planes(sb.box_lo, sb.box_hi, table.index(small.bed.wall_material)))
+    a = _step_cost_s(sim, 1000, 100) / sb.particles.n_elements
+    dt = sim.dt
+    print(f"paper_grains bed=bed_small elements={sb.particles.n_elements} dt={dt:.4g} "
+          f"us_per_element_step={1e6 * a:.4g}", flush=True)
+    paper = load(BedConfig, "bed").bed
+    for length, width, depth in args.paper_beds:
+        bp = BedParams(**(paper.model_dump() | dict(length_m=length, width_m=width, depth_m=depth)))
+        n = 2 * particle_count(bp)  # two spheres per grain
+        wall = (a * n + b) / dt
+        print(f"paper_extrapolated bed={length}x{width}x{depth} grains={n // 2} elements={n} "
+              f"wall_s_per_sim_s={wall:.4g} wall_h_per_sim_s={wall / 3600:.3g}", flush=True)
+
+
 def _bed_loader(n: int, work: str):
     beds = sorted(glob.glob(os.path.join(work, f"bed_{n}_*.data")))
     if beds:
@@ -162,9 +218,18 @@ def main(argv=None) -> int:
     d.add_argument("--lammps-dir", help="folder of the peer's run.sh (default: shared/bench/lammps found upwards)")
     d.add_argument("--work", default=os.environ.get("WORK", "/tmp/lammps_bench"),
                    help="the peer's scratch folder holding bed_N_<hash>.data (run.sh's WORK)")
+    c = sub.add_parser("craft", help="wall time per simulated second of craft runs (coarse measured, paper modelled)")
+    c.add_argument("--config", default="run_coarse")
+    c.add_argument("--sim-s", type=float, default=0.1, help="simulated seconds timed (default 0.1)")
+    c.add_argument("--paper-beds", type=lambda t: tuple(float(x) for x in t.split("x")), nargs="+",
+                   default=[(0.20, 0.20, 0.045), (0.24, 0.20, 0.045), (1.0, 0.20, 0.15)],
+                   help="LxWxD [m] of paper-grain beds to extrapolate to (default: a moving-window bed, "
+                        "the coarse bed's footprint, the lab bed)")
     args = ap.parse_args(argv)
     if args.what == "dem":
         bench_dem(args)
+    elif args.what == "craft":
+        bench_craft(args)
     return 0
 
 

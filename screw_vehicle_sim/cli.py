@@ -40,6 +40,32 @@ def _prepare_bed(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    from .runs import format_summary, load_run_config, run
+
+    cfg = load_run_config(args.config)
+    over = {k: v for k, v in (("screw", args.screw), ("rpm", args.rpm), ("duration_s", args.duration),
+                              ("gravity", _gravity(args.gravity))) if v is not None}
+    if over:
+        cfg = cfg.with_overrides(**over)
+    if args.cache_dir:
+        cfg = cfg.model_copy(update={"cache_dir": args.cache_dir})
+    result = run(cfg)
+    out = result.save(args.out)
+    print(format_summary(result.summary))
+    print(f"saved: {out}/run.npz, run.json, run.png")
+    return 0
+
+
+def _gravity(text):
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def _bench(args) -> int:
     from . import bench
 
@@ -58,6 +84,15 @@ def main(argv=None) -> int:
     b.add_argument("--vtk-interval", type=float, metavar="S",
                    help="with --vtk, also write the settling every S seconds of simulated time")
     b.set_defaults(func=_prepare_bed)
+    r = sub.add_parser("run", help="one craft run (the paper's protocol) and its steady velocity, slip, power")
+    r.add_argument("--config", default="run_coarse", help="run config: a name in config/ or a path (default: run_coarse)")
+    r.add_argument("--screw", choices=["P4", "P6", "P8"], help="screw design (default: the config's)")
+    r.add_argument("--rpm", type=float, help="screw speed set-point [rpm], forward positive")
+    r.add_argument("--gravity", help="earth, moon, ceres or a magnitude [m/s^2]")
+    r.add_argument("--duration", type=float, help="simulated time [s]")
+    r.add_argument("--cache-dir", help="where settled beds are kept")
+    r.add_argument("--out", default="run_out", help="folder for run.npz, run.json, run.png (default: run_out)")
+    r.set_defaults(func=_run)
     be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
     be.add_argument("rest", nargs=argparse.REMAINDER)
     be.set_defaults(func=_bench)

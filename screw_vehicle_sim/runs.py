@@ -105,7 +105,8 @@ class RunResult:
     per screw (n, 2; left, right): ``screw_rpm`` (joint speed, forward positive),
     ``screw_torque_nm`` (motor torque on the joint), ``screw_current_a``, ``screw_power_w``
     (mechanical), ``encoder_ticks``, ``rpm_setpoint``; ``grain_force_n`` (n, 3; the grains'
-    mean force on the craft over the interval); DEM statistics ``n_particles``,
+    mean force on the craft over the interval), ``part_force_n`` (n, parts, 3; the same per
+    mesh, in the order of ``info['parts']``: where thrust and drag come from); DEM statistics ``n_particles``,
     ``n_mesh_contacts``, ``n_list_builds``, ``wall_s``.
     """
 
@@ -294,7 +295,7 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
                 screw_rpm=signs * [d.screw_rpm for d in drive], screw_torque_nm=[d.joint_torque_nm for d in drive],
                 screw_current_a=[d.current_a for d in drive], screw_power_w=[d.mech_power_w for d in drive],
                 encoder_ticks=[d.encoder_ticks for d in drive], rpm_setpoint=signs * setpoint,
-                grain_force_n=craft.last_wrench[:3], n_particles=dem.particles.n_bodies,
+                grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=dem.particles.n_bodies,
                 n_mesh_contacts=int((dem.slot_key >= 0).sum()), n_list_builds=dem.n_rebuilds,
                 wall_s=time.perf_counter() - wall0)
         if not np.all(np.isfinite(st.x)):
@@ -314,7 +315,7 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
                       info=dict(dt_s=dt, coupling_interval_s=craft.coupling_interval_s,
                                 n_particles_start=particles.n_bodies, bed_file=str(bed.path or ""),
                                 bed_stats=bed.stats.as_dict(), git_revision=_git_revision(),
-                                craft_mass_kg=model.inertia.mass_kg))
+                                craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
 
 
 def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResult:

@@ -53,4 +53,5 @@ def test_parts_sit_where_the_layout_puts_them(table):
             centre = np.array([0.5, 0.2, 0.1]) + mount.position_m - model.centre_of_mass_m
             np.testing.assert_allclose(world.mean(axis=0)[1:], centre[1:], atol=2e-3)
         else:
-            assert world[:, 0].max() < 0.5 - model.centre_of_mass_m[0] - 0.05  # behind the screws
+            # above the screws, clear of their flights
+            assert world[:, 2].min() > 0.1 - model.centre_of_mass_m[2] + 0.025

@@ -165,9 +165,10 @@ def test_body_parts_hold_the_papers_electronics_and_clear_the_screws():
     lo = {k: g.vertices.min(axis=0) for k, g in parts.items()}
     hi = {k: g.vertices.max(axis=0) for k, g in parts.items()}
     for k in ("pontoon_left", "pontoon_right"):
-        assert hi[k][0] < -screw.length_m / 2  # behind the screw
         assert min(hi[k][1:] - lo[k][1:]) > 0.037  # a 37 mm gearmotor fits
         assert is_watertight(parts[k])
+        # the screws carry the craft: the covers ride above them, clear of the flights
+        assert lo[k][2] > screw.outer_diameter_m / 2
     assert hi["pontoon_right"][1] < lo["pontoon_left"][1]  # the pontoons do not overlap
     ext = hi["electronics"] - lo["electronics"]
     assert ext[0] > 0.0686 and ext[1] > 0.0534  # an Arduino Uno (68.6 x 53.4 mm) fits flat

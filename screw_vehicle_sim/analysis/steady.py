@@ -6,13 +6,16 @@ simulations ran 2.5-3 s, "enough to reach steady velocity", and used the settled
 * Local velocity: least-squares slope of position over a sliding window of length
   W = max(``window_s``, ``min_half_turns`` x 30/|rpm|). A double-flight screw's thrust pulses
   twice per turn, so W spans whole pulses and the local velocity does not ripple with them.
-* Reference: the local velocity of the last window (the run ends in steady state, or no
-  steady state is found).
+* Reference: the median local velocity of the windows starting in the last
+  ``min_duration_s`` that the series covers (the run ends in steady state, or no steady
+  state is found); a median, so that one slow or fast pulse at the end does not set it.
 * Criterion: the steady part starts at the earliest window after which every local velocity
   stays within max(``tolerance`` x |v_ref|, ``floor_m_s``) of the reference.
 * Steady velocity: distance over time across the steady part, [t_start, t_end], as the lab
-  measures it. If the steady part is shorter than ``min_duration_s`` the run has not
-  reached steady state: ``reached`` is false and the velocity is NaN, never a transient value.
+  measures it. The windows that agree must start over at least ``min_duration_s`` (the
+  steady part is then at least W + ``min_duration_s`` long; the last windows agree with the
+  reference trivially, being almost the same window); otherwise the run has not reached
+  steady state: ``reached`` is false and the velocity is NaN, never a transient value.
 """
 from __future__ import annotations
 
@@ -58,7 +61,9 @@ def local_velocity(t, s, window_s: float) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, float)
     s = np.asarray(s, float)
     ends = np.searchsorted(t, t + window_s * (1.0 + 1e-9), side="right")  # one past the last sample
-    valid = np.nonzero(t[ends - 1] - t >= window_s * (1.0 - 1e-6))[0]  # windows the series covers
+    spacing = float(np.median(np.diff(t))) if t.shape[0] > 1 else 0.0
+    # windows the series covers (to within one sample, which may fall just past t_k + W)
+    valid = np.nonzero(t[ends - 1] - t >= window_s - 1.5 * spacing)[0]
     # cumulative sums give each window's regression in O(1)
     c = [np.concatenate([[0.0], np.cumsum(a)]) for a in (np.ones_like(t), t, s, t * t, t * s)]
     lo, hi = valid, ends[valid]
@@ -82,15 +87,16 @@ def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> Ste
     if starts.shape[0] == 0:
         return SteadyState(False, nan, float(t[-1]), nan, w, nan,
                            f"run of {t[-1] - t[0]:.3g} s is shorter than one window ({w:.3g} s)")
-    v_ref = float(v[-1])
+    v_ref = float(np.median(v[starts >= starts[-1] - params.min_duration_s]))
     band = max(params.tolerance * abs(v_ref), params.floor_m_s)
     outside = np.nonzero(np.abs(v - v_ref) > band)[0]
     k = int(outside[-1]) + 1 if outside.shape[0] else 0
     start = float(starts[k])
     end = float(t[-1])
-    if end - start < params.min_duration_s:
+    if starts[-1] - start < params.min_duration_s:
         return SteadyState(False, start, end, nan, w, band,
-                           f"steady part {end - start:.3g} s < min_duration_s = {params.min_duration_s} s")
+                           f"windows agreeing with the last start over {starts[-1] - start:.3g} s "
+                           f"< min_duration_s = {params.min_duration_s} s")
     i0 = int(np.searchsorted(t, start))
     velocity = (s[-1] - s[i0]) / (t[-1] - t[i0])
     return SteadyState(True, float(t[i0]), end, float(velocity), w, band)

@@ -73,6 +73,7 @@ class CoupledCraft:
         self._place_meshes()
         self.dem = dem_factory(self.meshes)
         self.last_wrench = np.zeros(6)
+        self.last_part_force = np.zeros((len(self.parts), 3))  # mean grain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
         self.last_motor_torque = np.zeros(len(inertia.rotors))
 
@@ -103,6 +104,7 @@ class CoupledCraft:
         for k, part in enumerate(self.parts):
             if part.rotor is not None:  # a rotor mesh's position is on its axis
                 rotor[part.rotor] += own[k] @ (R @ np.asarray(self.inertia.rotors[part.rotor].axis, float))
+        self.last_part_force = force / n
         return force.sum(axis=0) / n, (own + torque).sum(axis=0) / n, rotor / n
 
     def step(self, n_intervals: int = 1) -> None:

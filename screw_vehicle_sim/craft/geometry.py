@@ -220,13 +220,23 @@ class CraftBodyParams(Params):
     # 80 mm centre to centre: two 50 mm screws with a 30 mm (15 bead) gap, so their shear zones
     # stay apart, and two 45 mm pontoons with 35 mm between them.
     screw_spacing_m: float = Field(0.080, gt=0.0)
-    # Each pontoon is coaxial with and directly behind its screw (the motor drives it in line):
-    # 37 mm motor can + 4 mm printed walls; 80 mm long holds a 37D gearmotor with its encoder.
+    # Each pontoon cover holds one 37D gearmotor with its encoder: 37 mm can + 4 mm printed
+    # walls, 80 mm long.
     pontoon_length_m: float = Field(0.080, gt=0.0)
     pontoon_width_m: float = Field(0.045, gt=0.0)
     pontoon_height_m: float = Field(0.045, gt=0.0)
-    # exposed shaft and coupling between the screw's back end and the pontoon face
-    screw_gap_m: float = Field(0.005, ge=0.0)
+    # Where the gearmotors sit is not in the paper; the craft's behaviour decides it. It rests
+    # on the beads level and without sinking, and drives at 0.66 of the no-slip speed (P6):
+    # its weight is on the screws, so its centre of mass is over them. With the two 0.21 kg
+    # motors in line behind the screws (centre x = -0.095, z = 0) the centre of mass lies
+    # behind the screws and the simulated craft sits tail-down on its covers (pitch 9 deg,
+    # covers carrying 85 % of the weight) and does not move. So each motor rides above its
+    # screw, centred over it, its cover 3 mm clear of the flights, and drives the screw's rear
+    # shaft through a 1:1 spur or belt stage. (Centred 10 mm further back, the craft already
+    # settles 7 deg tail-down and rears up when driven.) Cover centre relative to the screw's
+    # mid-point on its axis [m]:
+    pontoon_centre_x_m: float = Field(0.0, ge=-0.5, le=0.5)
+    pontoon_centre_z_m: float = Field(0.0505, ge=-0.5, le=0.5)
     # The box bridges the pontoons on top: an Uno (69 x 53 mm) flat, a Sabertooth beside or
     # stacked, wiring: 85 x 75 x 35 mm inside-plus-walls.
     electronics_length_m: float = Field(0.085, gt=0.0)
@@ -247,11 +257,11 @@ class MarkerParams(Params):
     OptiTrack (Motive) recognises a rigid body by its set of marker-to-marker distances, so a
     symmetric (isosceles) triangle can be matched flipped or swapped; the defaults form a
     scalene triangle (sides 81, 72, 61 mm) on 10 mm posts on the electronics box lid, above the
-    default body (box lid at z = 57.5 mm, its centre at x = -95 mm).
+    default body (box lid at z = 108 mm, centred over the screws).
     """
 
     positions_m: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]] = (
-        (-0.055, 0.000, 0.0675), (-0.130, 0.030, 0.0675), (-0.120, -0.030, 0.0675))
+        (0.040, 0.000, 0.118), (-0.035, 0.030, 0.118), (-0.025, -0.030, 0.118))
     min_distance_difference_m: float = Field(0.005, ge=0.0)  # Motive needs distinct sides
 
     @model_validator(mode="after")
@@ -301,17 +311,18 @@ def craft_layout(body: CraftBodyParams, screw: ScrewParams) -> tuple[ScrewMount,
 def body_meshes(body: CraftBodyParams, screw: ScrewParams) -> dict[str, MeshGeometry]:
     """Pontoons and electronics box as boxes, already placed in the craft frame.
 
-    Pontoon centres: on each screw axis, behind it by L/2 + gap + pontoon length / 2. The box
+    Pontoon centres: at (``pontoon_centre_x_m``, ``pontoon_centre_z_m``) from each screw's
+    mid-point, in the screw's vertical plane. The box
     sits on the pontoons' tops, centred over them.
     """
     import trimesh
 
-    x_p = -(screw.length_m / 2 + body.screw_gap_m + body.pontoon_length_m / 2)
+    x_p, z_p = body.pontoon_centre_x_m, body.pontoon_centre_z_m
     pont = (body.pontoon_length_m, body.pontoon_width_m, body.pontoon_height_m)
     elec = (body.electronics_length_m, body.electronics_width_m, body.electronics_height_m)
-    z_e = body.pontoon_height_m / 2 + body.electronics_height_m / 2
-    place = {"pontoon_left": (pont, (x_p, body.screw_spacing_m / 2, 0.0)),
-             "pontoon_right": (pont, (x_p, -body.screw_spacing_m / 2, 0.0)),
+    z_e = z_p + body.pontoon_height_m / 2 + body.electronics_height_m / 2
+    place = {"pontoon_left": (pont, (x_p, body.screw_spacing_m / 2, z_p)),
+             "pontoon_right": (pont, (x_p, -body.screw_spacing_m / 2, z_p)),
              "electronics": (elec, (x_p, 0.0, z_e))}
     out = {}
     for name, (ext, centre) in place.items():

@@ -1,0 +1,96 @@
+"""The coupled craft on a coarse bed (config/run_coarse.yaml on a smaller footprint):
+rest on the grains, drive forward, drive straight, and a coupling interval that converges.
+
+Each run is done once per session and shared by the tests that read it.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.dem.bed import prepare_bed
+from screw_vehicle_sim.config import load
+from screw_vehicle_sim.dem.params import MaterialsParams
+from screw_vehicle_sim.runs import RunConfig, bed_at_gravity, load_run_config, run
+
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory):
+    """The coarse run config on a 0.20 x 0.17 m bed (3000 grains of 8 mm): the craft's 0.13 m
+    width with 2.5 grains either side; the moving window recycles 4 cm slabs as it drives."""
+    base = load_run_config("run_coarse")
+    data = base.model_dump()
+    data["bed"].update(length_m=0.20, width_m=0.17, depth_m=0.04)
+    data["cache_dir"] = str(tmp_path_factory.mktemp("beds"))
+    data["run"].update(log_every_s=60.0)
+    cfg = RunConfig.model_validate(data)
+    materials = load(MaterialsParams, cfg.materials_file)
+    bed = prepare_bed(bed_at_gravity(cfg.bed, G), materials, cache_dir=cfg.cache_dir, progress=False)
+    return cfg, materials, bed
+
+
+_RUNS = {}
+
+
+def _run(coarse, **overrides):
+    key = tuple(sorted(overrides.items()))
+    if key not in _RUNS:
+        cfg, materials, bed = coarse
+        _RUNS[key] = run(cfg.with_overrides(**overrides), materials=materials, bed=bed, progress=False)
+    return _RUNS[key]
+
+
+def test_craft_at_rest_is_carried_by_the_bed_with_its_weight(coarse):
+    r = _run(coarse, rpm=0.0, duration_s=0.4)
+    s = r.series
+    t = s["time_s"]
+    last = t > t[-1] - 0.1
+    weight = r.info["craft_mass_kg"] * G
+    fz = s["grain_force_n"][last, 2].mean()
+    print(f"\nbed reaction {fz:.4f} N, weight {weight:.4f} N; sinkage {1e3 * r.summary['sinkage_m']:.1f} mm")
+    assert fz == pytest.approx(weight, rel=0.02)
+    assert abs(s["velocity_m_s"][last, 2]).max() < 2e-3  # at rest, not still sinking
+    assert abs(s["screw_rpm"][last]).max() < 1.0  # the firmware holds the screws at 0 rpm
+
+
+def test_coarse_run_drives_forward_with_slip_between_0_and_1_and_straight(coarse):
+    r = _run(coarse, rpm=60.0, duration_s=1.5)
+    s = r.summary
+    print("\n" + "\n".join(f"{k}: {v}" for k, v in s.items()))
+    assert s["steady_reached"]
+    assert s["steady_velocity_m_s"] > 0.0
+    assert 0.0 < s["slip"] < 1.0
+    # counter-rotating pair: their side forces and reaction torques cancel; a bound of 2 deg
+    # of heading per 10 cm travelled (the lab measured lateral travel as "negligible")
+    travelled = r.series["position_m"][-1, 0] - r.series["position_m"][0, 0]
+    assert abs(math.degrees(s["yaw_drift_rad"])) < 2.0 * travelled / 0.1
+    assert abs(s["lateral_drift_m"]) < 0.05 * travelled
+    # the screws hold their set-point under load (the firmware PID) in the steady part
+    assert s["steady_screw_rpm"] == pytest.approx([60.0, 60.0], rel=0.03)
+
+
+def test_moving_window_keeps_the_particle_count_bounded(coarse):
+    r = _run(coarse, rpm=60.0, duration_s=1.5)
+    n = r.series["n_particles"]
+    assert r.summary["window_shifts"] >= 1
+    slab = r.config.run.moving_window.slab_m / r.config.bed.length_m
+    assert n.max() <= n[0] * (1 + slab) and n.min() >= n[0] * (1 - slab)
+
+
+def test_halving_the_coupling_interval_changes_the_steady_velocity_by_under_2_percent(coarse):
+    ref = _run(coarse, rpm=60.0, duration_s=1.5)
+    half = _run(coarse, rpm=60.0, duration_s=1.5, coupling_steps=ref.config.run.coupling_steps // 2)
+    v, v2 = ref.summary["steady_velocity_m_s"], half.summary["steady_velocity_m_s"]
+    print(f"\ncoupling interval {ref.info['coupling_interval_s']:.3g} s: {1e3 * v:.2f} mm/s; "
+          f"{half.info['coupling_interval_s']:.3g} s: {1e3 * v2:.2f} mm/s")
+    assert v2 == pytest.approx(v, rel=0.02)
+
+
+def test_run_result_saves_series_summary_and_plot(coarse, tmp_path):
+    r = _run(coarse, rpm=0.0, duration_s=0.4)
+    out = r.save(tmp_path / "rest")
+    assert {p.name for p in out.iterdir()} == {"run.npz", "run.json", "run.png"}
+    with np.load(out / "run.npz") as z:
+        assert z["position_m"].shape == (len(r.series["time_s"]), 3)

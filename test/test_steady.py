@@ -1,0 +1,66 @@
+"""Steady-state detection on series whose steady part is known analytically."""
+import math
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.analysis.steady import SteadyParams, steady_state, travel_ratio, window_length_s
+
+V = 0.04  # m/s
+TAU = 0.3  # s, spin-up time constant
+
+
+def _spin_up(t, ripple=0.2, rpm=60.0):
+    """x(t) of v(t) = V (1 - exp(-t/tau)) (1 + ripple sin(2 x 2 pi f t)): a double-flight
+    screw's thrust pulses twice per turn."""
+    w = 2 * 2 * math.pi * rpm / 60.0
+    x = V * (t - TAU * (1 - np.exp(-t / TAU)))
+    return x + V * ripple * (1 - np.cos(w * t)) / w  # ripple integrated, steady part only
+
+
+def test_steady_part_excludes_the_spin_up_and_gives_the_final_velocity():
+    t = np.arange(0.0, 3.0, 2e-4)
+    st = steady_state(t, _spin_up(t), 60.0)
+    w = window_length_s(SteadyParams(), 60.0)
+    assert w == pytest.approx(0.5)  # one half turn at 60 rpm: one thrust pulse
+    # the local velocity is within 10 % of V once exp(-t/tau) < 0.1; a window straddling that
+    # time is still outside, so the steady part starts within one window of it
+    t90 = TAU * math.log(10.0)
+    assert t90 - w <= st.start_s <= t90 + w
+    assert st.reached
+    # the lab's velocity: distance over time across the steady part
+    x_a, x_b = _spin_up(np.array([st.start_s, 3.0 - 2e-4]))
+    assert st.velocity_m_s == pytest.approx((x_b - x_a) / (3.0 - 2e-4 - st.start_s), rel=1e-9)
+    # within the exponential tail's deficit (1.4 %) and the unfinished ripple (1 %) of V
+    assert st.velocity_m_s == pytest.approx(V, rel=0.03)
+
+
+def test_a_run_still_accelerating_has_no_steady_state_and_no_velocity():
+    t = np.arange(0.0, 1.0, 1e-3)
+    x = 0.5 * 0.2 * t**2  # constant acceleration: no window agrees with the last
+    st = steady_state(t, x, 60.0)
+    assert not st.reached and math.isnan(st.velocity_m_s)
+    assert "min_duration" in st.reason
+
+
+def test_a_run_shorter_than_one_window_is_refused_with_the_reason():
+    t = np.arange(0.0, 0.3, 1e-3)
+    st = steady_state(t, V * t, 30.0)  # window 1 s at 30 rpm
+    assert not st.reached and "shorter than one window" in st.reason
+
+
+def test_a_stalled_craft_is_steady_at_zero_velocity():
+    t = np.arange(0.0, 2.0, 1e-3)
+    x = 1e-5 * np.sin(40 * t)  # jitter in place
+    st = steady_state(t, x, 60.0)
+    assert st.reached and abs(st.velocity_m_s) < 1e-4
+
+
+def test_travel_ratio_is_velocity_over_pitch_times_turns_per_second():
+    assert travel_ratio(0.045, 0.06, 60.0) == pytest.approx(0.75)
+    assert math.isnan(travel_ratio(0.01, 0.06, 0.0))
+
+
+def test_bad_series_is_refused():
+    with pytest.raises(ValueError, match="increase"):
+        steady_state(np.array([0.0, 1.0, 1.0, 2.0]), np.zeros(4), 60.0)
