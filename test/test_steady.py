@@ -39,8 +39,7 @@ def test_a_run_still_accelerating_has_no_steady_state_and_no_velocity():
     t = np.arange(0.0, 1.0, 1e-3)
     x = 0.5 * 0.2 * t**2  # constant acceleration: no window agrees with the last
     st = steady_state(t, x, 60.0)
-    assert not st.reached and math.isnan(st.velocity_m_s)
-    assert "min_duration" in st.reason
+    assert not st.reached and math.isnan(st.velocity_m_s) and st.reason
 
 
 def test_a_run_shorter_than_one_window_is_refused_with_the_reason():

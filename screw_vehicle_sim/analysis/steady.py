@@ -91,8 +91,10 @@ def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> Ste
     band = max(params.tolerance * abs(v_ref), params.floor_m_s)
     outside = np.nonzero(np.abs(v - v_ref) > band)[0]
     k = int(outside[-1]) + 1 if outside.shape[0] else 0
-    start = float(starts[k])
     end = float(t[-1])
+    if k == starts.shape[0]:  # the very last window is off the reference: still changing
+        return SteadyState(False, nan, end, nan, w, band, "the last window's velocity is off the final median")
+    start = float(starts[k])
     if starts[-1] - start < params.min_duration_s:
         return SteadyState(False, start, end, nan, w, band,
                            f"windows agreeing with the last start over {starts[-1] - start:.3g} s "
