@@ -35,6 +35,7 @@ setup(
         "manifold3d>=2.3",  # trimesh boolean union for the watertight screw meshes
         "pyyaml>=6.0",
         "pydantic>=2.5",
+        "matplotlib>=3.7",  # run and reproduction plots
     ],
     extras_require={
         # On a ROS 2 machine colcon uses the system rclpy; elsewhere these wheels provide it.

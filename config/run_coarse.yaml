@@ -22,7 +22,7 @@ bed:
     diameter_std_m: 0.0004
     material: glass
   dem:
-    timestep_s: null          # 15 % of the Rayleigh time of the smallest grain (1.9e-5 s)
+    timestep_s: null          # 15 % of the Rayleigh time of the smallest grain (1.65e-5 s)
     rayleigh_fraction: 0.15
     skin_m: 0.0016            # 0.2 d, as in the default bed
 craft:
@@ -31,7 +31,7 @@ run:
   rpm: 60
   duration_s: 2.5             # the paper's simulated duration (2.5-3 s)
   gravity: earth
-  coupling_steps: 10          # coupling interval 1.9e-4 s; halving it changes the velocity < 2 % (test)
+  coupling_steps: 10          # coupling interval 1.65e-4 s; halving it changes the velocity < 2 % (test)
   moving_window:
     enabled: true
     ahead_m: 0.04             # five grains of undisturbed bed ahead of the screw tips

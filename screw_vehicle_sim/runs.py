@@ -334,7 +334,7 @@ def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResu
         screw=config.craft.screw, rpm=rp.rpm, gravity_m_s2=g, duration_s=float(t[-1]),
         steady_reached=st.reached, steady_start_s=st.start_s, steady_end_s=st.end_s,
         steady_window_s=st.window_s, steady_note=st.reason,
-        steady_velocity_m_s=v, no_slip_velocity_m_s=no_slip_velocity_m_s(pitch, rp.rpm),
+        steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s, no_slip_velocity_m_s=no_slip_velocity_m_s(pitch, rp.rpm),
         travel_ratio=travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
         slip=1.0 - travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
         steady_screw_rpm=[mean(series["screw_rpm"][:, 0]), mean(series["screw_rpm"][:, 1])],
@@ -362,7 +362,8 @@ def format_summary(s: dict) -> str:
     lines = [f"{s['screw']} at {s['rpm']:g} rpm, g = {s['gravity_m_s2']:g} m/s^2, {s['duration_s']:.3g} s simulated "
              f"in {s['wall_s']:.0f} s ({s['wall_s_per_sim_s']:.0f} s per simulated s)"]
     if s["steady_reached"]:
-        lines.append(f"steady from {s['steady_start_s']:.2f} s: velocity {1e3 * v:.2f} mm/s, no-slip "
+        lines.append(f"steady from {s['steady_start_s']:.2f} s: velocity {1e3 * v:.2f} "
+                     f"(+- {1e3 * s['steady_velocity_sem_m_s']:.2f}) mm/s, no-slip "
                      f"{1e3 * s['no_slip_velocity_m_s']:.2f} mm/s, travel ratio {s['travel_ratio']:.3f} "
                      f"(slip {s['slip']:.3f}), power {s['steady_power_w']:.3g} W, "
                      f"cost of transport {s['cost_of_transport']:.3g}")

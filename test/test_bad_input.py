@@ -63,3 +63,29 @@ def test_missing_interaction_for_a_pair_that_can_touch():
         dict(pair=["glass", "glass"], restitution=0.5, static_friction=0.3, rolling_friction=0.0)])))
     with pytest.raises(ConfigError, match=r"no entry for pair \[glass, abs\]"):
         DemSimulation(spheres([[0, 0, 0]]), t, DemParams(), planes=[Plane((0, 0, -1), (0, 0, 1), 1)])
+
+
+def test_run_config_errors_name_the_field_and_range():
+    from screw_vehicle_sim.runs import load_run_config
+
+    with pytest.raises(ConfigError, match=r"run_coarse.run.rpm: Input should be less than or equal to 200"):
+        load_run_config("run_coarse", {"run": {"rpm": 300}})
+    with pytest.raises(ConfigError, match=r"run.gravity.*\(0, 100\] m/s\^2"):
+        load_run_config("run_coarse", {"run": {"gravity": -1.62}})
+    with pytest.raises(ConfigError, match=r"run.gravity"):
+        load_run_config("run_coarse", {"run": {"gravity": "mars"}})
+    with pytest.raises(ConfigError, match=r"run.command_period_s"):  # the firmware stops motors after 2 s
+        load_run_config("run_coarse", {"run": {"command_period_s": 2.5}})
+
+
+def test_a_bed_too_small_for_the_craft_is_refused_naming_the_bed_size():
+    from screw_vehicle_sim.config import load
+    from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
+    from screw_vehicle_sim.dem.bed import SettledBed
+    from screw_vehicle_sim.dem.params import material_table
+    from screw_vehicle_sim.runs import RunParams, place_craft
+
+    model = build_craft(CraftParams(), material_table(load(MaterialsParams, "materials")))
+    bed = SettledBed(spheres([[0.015, 0.015, 0.001]]), np.zeros(3), np.array([0.03, 0.03, 0.002]), None, None)
+    with pytest.raises(ConfigError, match=r"make bed.length_m/width_m larger"):
+        place_craft(model, bed, RunParams())

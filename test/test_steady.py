@@ -33,6 +33,8 @@ def test_steady_part_excludes_the_spin_up_and_gives_the_final_velocity():
     assert st.velocity_m_s == pytest.approx((x_b - x_a) / (3.0 - 2e-4 - st.start_s), rel=1e-9)
     # within the exponential tail's deficit (1.4 %) and the unfinished ripple (1 %) of V
     assert st.velocity_m_s == pytest.approx(V, rel=0.03)
+    # blocks of one thrust pulse see the same mean: their spread is the tail's and ripple's
+    assert 0 < st.velocity_sem_m_s < 0.02 * V
 
 
 def test_a_run_still_accelerating_has_no_steady_state_and_no_velocity():

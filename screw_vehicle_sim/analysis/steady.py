@@ -45,6 +45,9 @@ class SteadyState:
     window_s: float  # W actually used
     band_m_s: float
     reason: str = ""
+    # standard error of the steady velocity: spread of the velocities of consecutive blocks of
+    # length W in the steady part over sqrt(blocks); NaN with fewer than two blocks
+    velocity_sem_m_s: float = float("nan")
 
     @property
     def duration_s(self) -> float:
@@ -101,7 +104,18 @@ def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> Ste
                            f"< min_duration_s = {params.min_duration_s} s")
     i0 = int(np.searchsorted(t, start))
     velocity = (s[-1] - s[i0]) / (t[-1] - t[i0])
-    return SteadyState(True, float(t[i0]), end, float(velocity), w, band)
+    return SteadyState(True, float(t[i0]), end, float(velocity), w, band,
+                       velocity_sem_m_s=block_sem(t[i0:], s[i0:], w))
+
+
+def block_sem(t, s, block_s: float) -> float:
+    """Standard error of the mean velocity from consecutive blocks of ``block_s`` [m/s]."""
+    edges = np.arange(t[0], t[-1] + 1e-12, block_s)
+    if edges.shape[0] < 3:
+        return float("nan")
+    x = np.interp(edges, t, s)
+    v = np.diff(x) / block_s
+    return float(v.std(ddof=1) / math.sqrt(v.shape[0]))
 
 
 def no_slip_velocity_m_s(pitch_m: float, rpm: float) -> float:

@@ -213,9 +213,9 @@ def screw_mesh(params: ScrewParams, name: str | None = None) -> MeshGeometry:
 # --------------------------------------------------------------------------- craft body
 
 class CraftBodyParams(Params):
-    """The craft body between the screws (paper Fig. 1: printed pontoon covers around the two
-    gearmotors, an electronics box with the Arduino Uno and Sabertooth). None of these sizes is
-    in the paper; each is chosen to hold the parts named there."""
+    """The craft body on the screws (paper Fig. 1: printed pontoon covers around the two
+    gearmotors, an electronics box with the Arduino Uno and Sabertooth). None of these sizes or
+    places is in the paper; each is chosen to hold the parts named there."""
 
     # 80 mm centre to centre: two 50 mm screws with a 30 mm (15 bead) gap, so their shear zones
     # stay apart, and two 45 mm pontoons with 35 mm between them.
@@ -226,7 +226,8 @@ class CraftBodyParams(Params):
     pontoon_width_m: float = Field(0.045, gt=0.0)
     pontoon_height_m: float = Field(0.045, gt=0.0)
     # Where the gearmotors sit is not in the paper; the craft's behaviour decides it. It rests
-    # on the beads level and without sinking, and drives at 0.66 of the no-slip speed (P6):
+    # on the beads level, without sinking, and drives with negligible depth travel at 0.66
+    # of the no-slip speed (paper section 2.1; experiment_slip_slope_all):
     # its weight is on the screws, so its centre of mass is over them. With the two 0.21 kg
     # motors in line behind the screws (centre x = -0.095, z = 0) the centre of mass lies
     # behind the screws and the simulated craft sits tail-down on its covers (pitch 9 deg,
