@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity_m_s
+from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity
 from .dem.params import GRAVITY_PRESETS_M_S2
 from .runs import format_summary, load_run_config, run
 
@@ -89,7 +89,7 @@ def _load_summaries(out: Path, sub: str = "runs") -> list[dict]:
     for f in sorted((out / sub).glob("*/run.json")):
         doc = json.loads(f.read_text())
         rows.append(doc["summary"] | {"config_bed": doc["config"]["bed"], "dir": f.parent.name})
-    return rows
+    return sorted(rows, key=lambda r: (r["screw"], -r["gravity_m_s2"], r["rpm"]))
 
 
 def _paper():
@@ -115,6 +115,11 @@ def report(out: Path) -> str:
     lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
              "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]
     for r in rows:
+        if not r["steady_reached"]:
+            lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
+                         f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
+                         f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.0f} |")
+            continue
         lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
                      f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
                      f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.0f} |")
@@ -169,7 +174,7 @@ def report(out: Path) -> str:
             if r["screw"] not in fits:
                 continue
             f, rpm, power = fits[r["screw"]]
-            v_pred = predicted_velocity_m_s(f, r["rpm"], q) * 1e-3  # fit is in mm/s
+            v_pred = predicted_velocity(f, r["rpm"], q) * 1e-3  # fit is in mm/s
             p_pred = predicted_power_w(rpm, power, r["rpm"], q)
             name = next((k for k, v in GRAVITY_PRESETS_M_S2.items() if abs(v - r["gravity_m_s2"]) < 1e-9), "")
             pv = pp = "-"

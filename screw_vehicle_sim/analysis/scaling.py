@@ -47,8 +47,8 @@ def earth_equivalent_rpm(rpm: float, q: float) -> float:
     return rpm / math.sqrt(q)
 
 
-def predicted_velocity_m_s(earth_fit: LineFit, rpm: float, q: float) -> float:
-    """Scaling-law velocity at rpm under gravity q g from the Earth velocity-rpm fit [m/s]."""
+def predicted_velocity(earth_fit: LineFit, rpm: float, q: float) -> float:
+    """Scaling-law velocity at rpm under gravity q g from the Earth velocity-rpm fit (in its units)."""
     return math.sqrt(q) * float(earth_fit(earth_equivalent_rpm(rpm, q)))
 
 

@@ -1,0 +1,47 @@
+"""The reproduction report: fits and scaling-law percentages from run summaries."""
+import json
+import math
+
+import pytest
+
+from screw_vehicle_sim.analysis.scaling import fit_line, predicted_power_w, predicted_velocity
+from screw_vehicle_sim.reproduce import report
+
+SLOPE = 0.6e-3  # m/s per rpm: the Earth craft of these synthetic runs
+PITCH = 0.06
+
+
+def _summary(rpm, g, v, power):
+    return {"screw": "P6", "rpm": rpm, "gravity_m_s2": g, "steady_reached": True, "steady_note": "",
+            "steady_velocity_m_s": v, "no_slip_velocity_m_s": PITCH * rpm / 60, "travel_ratio": v / (PITCH * rpm / 60),
+            "steady_power_w": power, "yaw_drift_rad": 0.0, "sinkage_m": 0.0, "wall_s_per_sim_s": 1.0}
+
+
+def _write(out, name, summary):
+    d = out / "runs" / name
+    d.mkdir(parents=True)
+    (d / "run.json").write_text(json.dumps({"summary": summary, "config": {"bed": {"width_m": 0.2}}}))
+
+
+def test_a_lunar_run_that_obeys_the_scaling_laws_scores_100_percent(tmp_path):
+    q = 1.62 / 9.81
+    for rpm in (30, 60, 90, 120):
+        _write(tmp_path, f"e{rpm}", _summary(rpm, 9.81, SLOPE * rpm, 0.01 * rpm))
+    rpm_moon = 30.0
+    rpm_e = rpm_moon / math.sqrt(q)  # 73.8 rpm
+    _write(tmp_path, "moon", _summary(rpm_moon, 1.62, math.sqrt(q) * SLOPE * rpm_e, q**1.5 * 0.01 * rpm_e))
+    md = report(tmp_path)
+    assert "| P6 | 4 | 0.600 | 1.0000 |" in md  # slope in (mm/s)/rpm, R^2
+    row = next(line for line in md.splitlines() if line.startswith("| P6 | moon"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert float(cells[4]) == pytest.approx(100.0, abs=0.05) and float(cells[5]) == pytest.approx(100.0, abs=0.05)
+    assert (tmp_path / "velocity_vs_rpm.png").stat().st_size > 10_000
+
+
+def test_scaling_predictions():
+    f = fit_line([30, 60, 90], [18.0, 36.0, 54.0])  # mm/s
+    assert (f.slope, f.intercept, f.r_squared) == pytest.approx((0.6, 0.0, 1.0))
+    q = 0.25  # at a quarter g: rpm 30 <-> Earth 60 rpm, V halves, P falls to 1/8
+    assert predicted_velocity(f, 30.0, q) == pytest.approx(0.5 * 36.0)
+    assert predicted_power_w([30, 60, 90], [1.0, 2.0, 3.0], 30.0, q) == pytest.approx(2.0 / 8)
+    assert math.isnan(predicted_power_w([30, 60, 90], [1.0, 2.0, 3.0], 60.0, q))  # Earth 120 rpm: not run
