@@ -2,6 +2,7 @@
 
     python -m screw_vehicle_sim.reproduce run [--config run_coarse] [--out DIR] [CASE ...]
     python -m screw_vehicle_sim.reproduce width [--case P6:60:earth] [--widths 0.16 0.20 0.26]
+    python -m screw_vehicle_sim.reproduce coupling [--case P6:60:earth] [--divisors 1 2]
     python -m screw_vehicle_sim.reproduce report [--out DIR]
 
 A CASE is SCREW:RPM:GRAVITY (e.g. P6:60:earth, P6:30:moon); without cases, all of
@@ -9,8 +10,9 @@ A CASE is SCREW:RPM:GRAVITY (e.g. P6:60:earth, P6:30:moon); without cases, all o
 is skipped when already there, so an interrupted campaign resumes. Low-gravity runs last
 duration_s x sqrt(9.81 / g), the paper's time scaling. ``report`` fits velocity against rpm
 and against the no-slip velocity per screw, sets them beside paper_reference.yaml, computes
-the scaling-law percentages and writes DIR/report.md, DIR/velocity_vs_rpm.png and
-DIR/travel_vs_no_slip.png.
+the scaling-law percentages and writes DIR/report.md and DIR/velocity_vs_rpm.png. Where a
+run's series (run.npz) are present, its steady state is found again with the current
+analysis code, so a change of the criterion reaches every run.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity
+from .analysis.steady import SteadyParams, steady_state
 from .dem.params import GRAVITY_PRESETS_M_S2
 from .runs import format_summary, load_run_config, run
 
@@ -84,12 +87,42 @@ def run_width_check(config_name: str, case: str, widths: list[float], out: Path)
         print(format_summary(result.summary), flush=True)
 
 
+def run_coupling_study(config_name: str, case: str, divisors: list[int], out: Path) -> None:
+    """The same run at coupling intervals coupling_steps / k for each k: the steady velocity
+    must not move with the interval beyond the runs' own scatter."""
+    base = load_run_config(config_name)
+    screw, rpm, gravity = parse_case(case)
+    for k in divisors:
+        steps = max(1, base.run.coupling_steps // k)
+        target = out / "coupling" / f"{screw}_{rpm:g}rpm_{gravity}_c{steps}"
+        if not (target / "run.json").is_file():
+            run(base.with_overrides(screw=screw, rpm=rpm, gravity=gravity, coupling_steps=steps)).save(target)
+        s = json.loads((target / "run.json").read_text())
+        print(f"coupling_steps={steps} interval_s={s['info']['coupling_interval_s']:.4g} "
+              f"V_mm_s={1e3 * s['summary']['steady_velocity_m_s']:.2f} "
+              f"sem_mm_s={1e3 * s['summary']['steady_velocity_sem_m_s']:.2f}", flush=True)
+
+
 def _load_summaries(out: Path, sub: str = "runs") -> list[dict]:
     rows = []
     for f in sorted((out / sub).glob("*/run.json")):
         doc = json.loads(f.read_text())
-        rows.append(doc["summary"] | {"config_bed": doc["config"]["bed"], "dir": f.parent.name})
+        row = doc["summary"] | {"config_bed": doc["config"]["bed"], "dir": f.parent.name}
+        if (f.parent / "run.npz").is_file():  # the series are here: analyse them with today's code
+            row |= _steady_fields(f.parent / "run.npz", row, SteadyParams(**doc["config"]["run"]["steady"]))
+        rows.append(row)
     return sorted(rows, key=lambda r: (r["screw"], -r["gravity_m_s2"], r["rpm"]))
+
+
+def _steady_fields(npz: Path, row: dict, params: SteadyParams) -> dict:
+    with np.load(npz) as z:
+        t, x, power = z["time_s"], z["position_m"][:, 0], z["screw_power_w"].sum(axis=1)
+    st = steady_state(t, x, row["rpm"], params)
+    v, vns = st.velocity_m_s, row["no_slip_velocity_m_s"]
+    return dict(steady_reached=st.reached, steady_start_s=st.start_s, steady_note=st.reason,
+                steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s,
+                travel_ratio=v / vns if vns > 0 else math.nan,
+                steady_power_w=float(power[t >= st.start_s].mean()) if st.reached else math.nan)
 
 
 def _paper():
@@ -209,6 +242,11 @@ def main(argv=None) -> int:
     w.add_argument("--out", type=Path, default=DEFAULT_OUT)
     w.add_argument("--case", default="P6:60:earth")
     w.add_argument("--widths", type=float, nargs="+", default=[0.16, 0.20, 0.26])
+    c = sub.add_parser("coupling", help="steady velocity vs coupling interval for one case")
+    c.add_argument("--config", default="run_coarse")
+    c.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    c.add_argument("--case", default="P6:60:earth")
+    c.add_argument("--divisors", type=int, nargs="+", default=[1, 2])
     rep = sub.add_parser("report")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = ap.parse_args(argv)
@@ -217,6 +255,8 @@ def main(argv=None) -> int:
         run_cases(args.config, args.cases, args.out)
     elif args.verb == "width":
         run_width_check(args.config, args.case, args.widths, args.out)
+    elif args.verb == "coupling":
+        run_coupling_study(args.config, args.case, args.divisors, args.out)
     else:
         print(report(args.out))
     return 0

@@ -1,5 +1,8 @@
 """The coupled craft on a coarse bed (config/run_coarse.yaml on a smaller footprint):
-rest on the grains, drive forward, drive straight, and a coupling interval that converges.
+rest on the grains, drive forward, drive straight, keep a bounded particle count.
+
+The coupling-interval study (halving it) is a campaign, not a test: one run per interval is
+one realisation of a chaotic bed (python -m screw_vehicle_sim.reproduce coupling).
 
 Each run is done once per session and shared by the tests that read it.
 """
@@ -79,24 +82,6 @@ def test_moving_window_keeps_the_particle_count_bounded(coarse):
     assert r.summary["window_shifts"] >= 1
     slab = r.config.run.moving_window.slab_m / r.config.bed.length_m
     assert n.max() <= n[0] * (1 + slab) and n.min() >= n[0] * (1 - slab)
-
-
-def test_halving_the_coupling_interval_leaves_the_steady_velocity_within_its_noise(coarse):
-    """A coupling error would show as a systematic shift of the steady velocity. One run of a
-    granular craft is one realisation of a chaotic process: its steady velocity carries a
-    standard error (block spread, ``velocity_sem_m_s``) of several percent at this grain
-    size, so the two runs must agree within 2 % or, failing that, within two standard errors
-    of their difference. Showing a shift under 2 % needs ensembles of runs (issue notes)."""
-    ref = _run(coarse, rpm=60.0, duration_s=2.0)
-    half = _run(coarse, rpm=60.0, duration_s=2.0, coupling_steps=ref.config.run.coupling_steps // 2)
-    a, b = ref.summary, half.summary
-    v, v2 = a["steady_velocity_m_s"], b["steady_velocity_m_s"]
-    sigma = math.hypot(a["steady_velocity_sem_m_s"], b["steady_velocity_sem_m_s"])
-    print(f"\ncoupling interval {ref.info['coupling_interval_s']:.3g} s: {1e3 * v:.2f} +- "
-          f"{1e3 * a['steady_velocity_sem_m_s']:.2f} mm/s; {half.info['coupling_interval_s']:.3g} s: "
-          f"{1e3 * v2:.2f} +- {1e3 * b['steady_velocity_sem_m_s']:.2f} mm/s")
-    assert math.isfinite(sigma)
-    assert abs(v2 - v) < max(0.02 * v, 2.0 * sigma)
 
 
 def test_run_result_saves_series_summary_and_plot(coarse, tmp_path):

@@ -9,8 +9,10 @@ simulations ran 2.5-3 s, "enough to reach steady velocity", and used the settled
 * Reference: the median local velocity of the windows starting in the last
   ``min_duration_s`` that the series covers (the run ends in steady state, or no steady
   state is found); a median, so that one slow or fast pulse at the end does not set it.
-* Criterion: the steady part starts at the earliest window after which every local velocity
-  stays within max(``tolerance`` x |v_ref|, ``floor_m_s``) of the reference.
+* Criterion: the steady part starts at the centre of the earliest window after which every
+  local velocity stays within max(``tolerance`` x |v_ref|, ``floor_m_s``) of the reference
+  (the centre, not the start: a window that agrees may still hold the end of the spin-up in
+  its first half).
 * Steady velocity: distance over time across the steady part, [t_start, t_end], as the lab
   measures it. The windows that agree must start over at least ``min_duration_s`` (the
   steady part is then at least W + ``min_duration_s`` long; the last windows agree with the
@@ -97,10 +99,10 @@ def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> Ste
     end = float(t[-1])
     if k == starts.shape[0]:  # the very last window is off the reference: still changing
         return SteadyState(False, nan, end, nan, w, band, "the last window's velocity is off the final median")
-    start = float(starts[k])
-    if starts[-1] - start < params.min_duration_s:
+    start = float(starts[k]) + 0.5 * w
+    if starts[-1] - starts[k] < params.min_duration_s:
         return SteadyState(False, start, end, nan, w, band,
-                           f"windows agreeing with the last start over {starts[-1] - start:.3g} s "
+                           f"windows agreeing with the last start over {starts[-1] - starts[k]:.3g} s "
                            f"< min_duration_s = {params.min_duration_s} s")
     i0 = int(np.searchsorted(t, start))
     velocity = (s[-1] - s[i0]) / (t[-1] - t[i0])
