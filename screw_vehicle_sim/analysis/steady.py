@@ -15,7 +15,7 @@ simulations ran 2.5-3 s, "enough to reach steady velocity", and used the settled
   its first half).
 * Steady velocity: distance over time across the steady part, [t_start, t_end], as the lab
   measures it. The windows that agree must start over at least ``min_duration_s`` (the
-  steady part is then at least W + ``min_duration_s`` long; the last windows agree with the
+  steady part then lasts at least ``min_duration_s`` + W/2; the last windows agree with the
   reference trivially, being almost the same window); otherwise the run has not reached
   steady state: ``reached`` is false and the velocity is NaN, never a transient value.
 """
