@@ -41,11 +41,11 @@ def _prepare_bed(args) -> int:
 
 
 def _run(args) -> int:
-    from .runs import format_summary, load_run_config, run
+    from .runs import format_summary, load_run_config, parse_gravity, run
 
     cfg = load_run_config(args.config)
     over = {k: v for k, v in (("screw", args.screw), ("rpm", args.rpm), ("duration_s", args.duration),
-                              ("gravity", _gravity(args.gravity))) if v is not None}
+                              ("gravity", parse_gravity(args.gravity) if args.gravity else None)) if v is not None}
     if over:
         cfg = cfg.with_overrides(**over)
     if args.cache_dir:
@@ -55,15 +55,6 @@ def _run(args) -> int:
     print(format_summary(result.summary))
     print(f"saved: {out}/run.npz, run.json, run.png")
     return 0
-
-
-def _gravity(text):
-    if text is None:
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        return text
 
 
 def _bench(args) -> int:

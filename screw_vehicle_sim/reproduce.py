@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity
-from .analysis.steady import SteadyParams, steady_state
+from .analysis.steady import SteadyParams
 from .dem.params import GRAVITY_PRESETS_M_S2
-from .runs import format_summary, load_run_config, run
+from .runs import format_summary, load_run_config, parse_gravity, run, steady_figures
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +45,7 @@ DEFAULT_OUT = Path("docs") / "reproduction"
 def parse_case(text: str) -> tuple[str, float, str]:
     try:
         screw, rpm, gravity = text.split(":")
-        return screw, float(rpm), gravity
+        return screw, float(rpm), parse_gravity(gravity)
     except ValueError:
         raise SystemExit(f"case {text!r}: expected SCREW:RPM:GRAVITY, e.g. P6:60:earth") from None
 
@@ -62,10 +62,9 @@ def run_cases(config_name: str, cases: list[str], out: Path) -> None:
         if (target / "run.json").is_file():
             log.info("%s: done already (%s)", text, target)
             continue
-        g = GRAVITY_PRESETS_M_S2[gravity] if gravity in GRAVITY_PRESETS_M_S2 else float(gravity)
-        duration = base.run.duration_s * math.sqrt(GRAVITY_PRESETS_M_S2["earth"] / g)
-        cfg = base.with_overrides(screw=screw, rpm=rpm, gravity=gravity if gravity in GRAVITY_PRESETS_M_S2 else g,
-                                  duration_s=duration)
+        cfg = base.with_overrides(screw=screw, rpm=rpm, gravity=gravity)
+        cfg = cfg.with_overrides(duration_s=base.run.duration_s * math.sqrt(GRAVITY_PRESETS_M_S2["earth"]
+                                                                            / cfg.run.gravity_m_s2))
         result = run(cfg)
         result.save(target)
         print(format_summary(result.summary), flush=True)
@@ -109,20 +108,17 @@ def _load_summaries(out: Path, sub: str = "runs") -> list[dict]:
         doc = json.loads(f.read_text())
         row = doc["summary"] | {"config_bed": doc["config"]["bed"], "dir": f.parent.name}
         if (f.parent / "run.npz").is_file():  # the series are here: analyse them with today's code
-            row |= _steady_fields(f.parent / "run.npz", row, SteadyParams(**doc["config"]["run"]["steady"]))
+            row |= _steady_fields(f.parent / "run.npz", row, doc)
         rows.append(row)
     return sorted(rows, key=lambda r: (r["screw"], -r["gravity_m_s2"], r["rpm"]))
 
 
-def _steady_fields(npz: Path, row: dict, params: SteadyParams) -> dict:
+def _steady_fields(npz: Path, row: dict, doc: dict) -> dict:
     with np.load(npz) as z:
-        t, x, power = z["time_s"], z["position_m"][:, 0], z["screw_power_w"].sum(axis=1)
-    st = steady_state(t, x, row["rpm"], params)
-    v, vns = st.velocity_m_s, row["no_slip_velocity_m_s"]
-    return dict(steady_reached=st.reached, steady_start_s=st.start_s, steady_note=st.reason,
-                steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s,
-                travel_ratio=v / vns if vns > 0 else math.nan,
-                steady_power_w=float(power[t >= st.start_s].mean()) if st.reached else math.nan)
+        series = {k: z[k] for k in ("time_s", "position_m", "screw_power_w", "screw_rpm", "yaw_rad")}
+    pitch = row["no_slip_velocity_m_s"] * 60.0 / abs(row["rpm"]) if row["rpm"] else 0.0
+    return steady_figures(series, row["rpm"], pitch, doc["info"]["craft_mass_kg"], row["gravity_m_s2"],
+                          SteadyParams(**doc["config"]["run"]["steady"]))[1]
 
 
 def _paper():

@@ -72,6 +72,15 @@ class RunParams(Params):
         return GRAVITY_PRESETS_M_S2[self.gravity] if isinstance(self.gravity, str) else float(self.gravity)
 
 
+def parse_gravity(text: str) -> str | float:
+    """A command-line gravity: a preset name as it is, anything else as a magnitude [m/s^2]
+    (validated by ``RunParams``)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 class RunConfig(Params):
     """config/run_*.yaml: bed, craft and protocol of one run."""
 
@@ -318,30 +327,40 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
                                 craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
 
 
-def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResult:
-    rp = config.run
+def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: float,
+                   params: SteadyParams) -> tuple[SteadyState, dict]:
+    """Steady state of a run's series and the figures taken over it (velocity, travel ratio,
+    slip, screw rpm, power, cost of transport, yaw rate): the one place they are computed,
+    for a run just finished and for a saved one analysed again."""
     t = series["time_s"]
-    x = series["position_m"]
-    st = steady_state(t, x[:, 0], rp.rpm, rp.steady)
+    st = steady_state(t, series["position_m"][:, 0], rpm, params)
     sel = (t >= st.start_s) if st.reached else np.zeros(t.shape, bool)
 
     def mean(a):
         return float(np.mean(a[sel])) if sel.any() else float("nan")
 
     v = st.velocity_m_s
+    ratio = travel_ratio(v, pitch_m, rpm) if st.reached else float("nan")
     power = mean(series["screw_power_w"].sum(axis=1))
-    summary = dict(
-        screw=config.craft.screw, rpm=rp.rpm, gravity_m_s2=g, duration_s=float(t[-1]),
+    return st, dict(
         steady_reached=st.reached, steady_start_s=st.start_s, steady_end_s=st.end_s,
         steady_window_s=st.window_s, steady_note=st.reason,
-        steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s, no_slip_velocity_m_s=no_slip_velocity_m_s(pitch, rp.rpm),
-        travel_ratio=travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
-        slip=1.0 - travel_ratio(v, pitch, rp.rpm) if st.reached else float("nan"),
+        steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s,
+        no_slip_velocity_m_s=no_slip_velocity_m_s(pitch_m, rpm), travel_ratio=ratio, slip=1.0 - ratio,
         steady_screw_rpm=[mean(series["screw_rpm"][:, 0]), mean(series["screw_rpm"][:, 1])],
         steady_power_w=power,
-        cost_of_transport=power / (model.inertia.mass_kg * g * v) if st.reached and v > 0 else float("nan"),
+        cost_of_transport=power / (mass_kg * g * v) if st.reached and v > 0 else float("nan"),
+        yaw_rate_rad_s=float(np.polyfit(t[sel], series["yaw_rad"][sel], 1)[0]) if sel.sum() > 2 else float("nan"))
+
+
+def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResult:
+    rp = config.run
+    t = series["time_s"]
+    x = series["position_m"]
+    st, steady = steady_figures(series, rp.rpm, pitch, model.inertia.mass_kg, g, rp.steady)
+    summary = dict(
+        screw=config.craft.screw, rpm=rp.rpm, gravity_m_s2=g, duration_s=float(t[-1]), **steady,
         yaw_drift_rad=float(series["yaw_rad"][-1] - series["yaw_rad"][0]),
-        yaw_rate_rad_s=float(np.polyfit(t[sel], series["yaw_rad"][sel], 1)[0]) if sel.sum() > 2 else float("nan"),
         lateral_drift_m=float(x[-1, 1] - x[0, 1]),
         sinkage_m=float(x[0, 2] - x[-1, 2]),
         pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),

@@ -35,11 +35,16 @@ class MovingWindowParams(Params):
     slab_m: float = Field(default=0.03, gt=0.0, le=10.0)  # length recycled per shift
 
 
+def _reach(p: Particles) -> float:
+    """Largest distance from a body's centre to the far side of one of its elements [m]."""
+    return float((np.linalg.norm(p.e_offset, axis=1) + p.e_radius).max())
+
+
 def template_slab(bed_particles: Particles, box_lo, box_hi, slab_m: float) -> Particles:
     """Grains of the settled bed whose centres lie in the middle slab [a + r, a + slab - r]
     (r the largest element's bounding reach), shifted so the slab starts at x = 0."""
     p = bed_particles
-    reach = float((np.linalg.norm(p.e_offset, axis=1) + p.e_radius).max())
+    reach = _reach(p)
     if slab_m <= 2.0 * reach:
         raise ConfigError(f"moving_window.slab_m = {slab_m} m must exceed two grain diameters "
                           f"({2 * reach:.3g} m); allowed ({2 * reach:.3g}, bed length / 3]")
@@ -88,7 +93,7 @@ class MovingWindow:
         slab = self.params.slab_m
         new_lo = self.box_lo[0] + slab
         p = sim.particles
-        reach = float((np.linalg.norm(p.e_offset, axis=1) + p.e_radius).max())
+        reach = _reach(p)
         if rear_x_m < new_lo + 4.0 * reach:
             raise ConfigError(f"moving_window: the bed is too short for the craft: its rear at {rear_x_m:.4g} m "
                               f"would be within two grain diameters of the new rear wall at {new_lo:.4g} m; "
