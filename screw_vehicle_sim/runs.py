@@ -27,20 +27,24 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, steady_state, travel_ratio
+from .analysis.steady import (
+    SteadyParams,
+    SteadyState,
+    no_slip_velocity_m_s,
+    steady_state,
+    travel_ratio,
+)
 from .config import Params, load
-from .craft.assembly import CraftModel, CraftParams, build_craft
-from .craft.coupling import CoupledCraft, part_pose
-from .craft.drives import CraftDrives
+from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
-from .craft.rigid_body import initial_state
-from .dem.bed import BedParams, SettledBed, prepare_bed
-from .dem.integrate import place_elements, quat_matrix
-from .dem.moving_window import MovingWindow, MovingWindowParams
-from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, gravity_vector, material_table
-from .dem.simulation import DemSimulation, resolve_timestep
+from .craft_sim import BedSimulation, bed_at_gravity  # noqa: F401 (bed_at_gravity: public here too)
+from .dem.bed import BedParams, SettledBed
+from .dem.moving_window import MovingWindowParams
+from .dem.params import (
+    GRAVITY_PRESETS_M_S2,
+    MaterialsParams,
+)
 from .drive.chain import check_rpm
-from .errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -186,40 +190,6 @@ def plot_run(result: RunResult, path) -> None:
 
 # --------------------------------------------------------------------------- set-up
 
-def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
-    """The bed settled under the run's gravity (its own cache entry)."""
-    return bed.model_copy(update={"dem": bed.dem.model_copy(update={"gravity_m_s2": gravity_vector(gravity_m_s2)})})
-
-
-def craft_vertices(model: CraftModel, state) -> np.ndarray:
-    """All mesh vertices of the craft in the world frame [m]."""
-    out = []
-    for part in model.parts:
-        pos, q, _, _ = part_pose(part, state, model.inertia)
-        out.append(part.geometry.vertices @ quat_matrix(q).T + pos)
-    return np.concatenate(out)
-
-
-def place_craft(model: CraftModel, bed: SettledBed, params: RunParams):
-    """Initial state per the protocol (module doc, step 2)."""
-    at_origin = initial_state(model.inertia, x=(0.0, 0.0, 0.0))
-    v = craft_vertices(model, at_origin)
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    x = bed.box_lo[0] + params.rear_clearance_m - lo[0]
-    y = 0.5 * (bed.box_lo[1] + bed.box_hi[1])
-    if x + hi[0] > bed.box_hi[0] or hi[1] - lo[1] > bed.box_hi[1] - bed.box_lo[1]:
-        raise ConfigError(f"bed: the craft ({hi[0] - lo[0]:.3g} x {hi[1] - lo[1]:.3g} m) does not fit on the "
-                          f"bed ({bed.box_hi[0] - bed.box_lo[0]:.3g} x {bed.box_hi[1] - bed.box_lo[1]:.3g} m) "
-                          f"with run.rear_clearance_m = {params.rear_clearance_m}; make bed.length_m/width_m larger")
-    p = bed.particles
-    ex = np.empty((p.n_elements, 3))
-    place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
-    under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))
-    surface = float((ex[under, 2] + p.e_radius[under]).max()) if under.any() else float(bed.box_lo[2])
-    z = surface + params.drop_gap_m - model.lowest_point_m
-    return initial_state(model.inertia, x=(x, y, z)), (lo, hi)
-
-
 def _git_revision() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
@@ -257,73 +227,44 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
     g = rp.gravity_m_s2
-    materials = materials or load(MaterialsParams, config.materials_file)
-    table = material_table(materials)
-    bed_params = bed_at_gravity(config.bed, g)
-    if bed is None:
-        bed = prepare_bed(bed_params, materials, cache_dir=config.cache_dir, progress=progress)
-    elif not np.allclose(bed.params.dem.gravity_m_s2, bed_params.dem.gravity_m_s2):
-        raise ConfigError(f"bed was settled at gravity {bed.params.dem.gravity_m_s2}, the run is at {g} m/s^2")
-    model = build_craft(config.craft, table)
-    state, (lo, hi) = place_craft(model, bed, rp)
-    wall = table.index(config.bed.wall_material)
-    window = MovingWindow.from_bed(rp.moving_window, bed.particles, bed.box_lo, bed.box_hi, wall)
-    particles = bed.particles.subset(np.ones(bed.particles.n_bodies, bool))  # the cached bed stays as it was
-    dt = resolve_timestep(bed_params.dem, particles.e_radius, particles.e_material, table)
-    drives = CraftDrives(config.craft.drive, interval_s=rp.coupling_steps * dt)
-
-    def dem_factory(meshes):
-        return DemSimulation(particles, table, bed_params.dem, planes=window.planes(), meshes=meshes)
-
-    craft = CoupledCraft(dem_factory, list(model.parts), model.inertia, state, drives,
-                         coupling_steps=rp.coupling_steps)
-    signs = np.array([m.forward_spin_sign for m in model.mounts], float)
+    sim = BedSimulation(config, materials=materials, bed=bed, progress=progress)
+    craft, model = sim.craft, sim.model
     pitch = screw_preset(config.craft.screw).pitch_m
-    n_intervals = int(math.ceil(rp.duration_s / craft.coupling_interval_s - 1e-9))
+    n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
     log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s (%d DEM steps of %.3g s), "
              "%d particles", config.craft.screw, rp.rpm, g, rp.duration_s, n_intervals,
-             craft.coupling_interval_s, rp.coupling_steps, dt, particles.n_bodies)
+             sim.interval_s, rp.coupling_steps, sim.dt_s, sim.n_particles)
     rec = _Recorder()
     wall0 = last_log = time.perf_counter()
     next_command = rp.motor_start_s
-    setpoint = np.zeros(2)
+    x0 = sim.start_state.x
     for k in range(n_intervals):
-        t = craft.state.time_s
-        if t >= next_command - 1e-12:
-            setpoint = signs * rp.rpm
-            drives.command(setpoint)
+        if sim.time_s >= next_command - 1e-12:
+            sim.command([rp.rpm, rp.rpm])
             next_command += rp.command_period_s
-        front, rear = craft.state.x[0] + hi[0], craft.state.x[0] + lo[0]
-        if window.needs_shift(front):
-            window.shift(craft.dem, rear)
-        craft.step(1)
-        st, dem = craft.state, craft.dem
-        drive = [s[-1] for s in drives.samples]
-        rec.add(time_s=st.time_s, position_m=st.x, orientation=st.q, velocity_m_s=st.v,
-                angular_velocity_rad_s=st.omega,
-                screw_rpm=signs * [d.screw_rpm for d in drive], screw_torque_nm=[d.joint_torque_nm for d in drive],
-                screw_current_a=[d.current_a for d in drive], screw_power_w=[d.mech_power_w for d in drive],
-                encoder_ticks=[d.encoder_ticks for d in drive], rpm_setpoint=signs * setpoint,
-                grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=dem.particles.n_bodies,
+        sim.step()
+        s, dem = sim.sample(), craft.dem
+        rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation, velocity_m_s=s.velocity_m_s,
+                angular_velocity_rad_s=s.angular_velocity_rad_s, screw_rpm=s.screw_rpm,
+                screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
+                screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
+                grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=s.n_particles,
                 n_mesh_contacts=int((dem.slot_key >= 0).sum()), n_list_builds=dem.n_rebuilds,
                 wall_s=time.perf_counter() - wall0)
-        if not np.all(np.isfinite(st.x)):
-            raise ConfigError(f"the craft's state became non-finite at t = {st.time_s:.4g} s; "
-                              f"lower run.coupling_steps (now {rp.coupling_steps})")
         now = time.perf_counter()
         if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
             last_log = now
             log.info("t = %.3f / %.3g s | real-time factor %.3g | %d particles | x = %.1f mm, v = %.1f mm/s, "
-                     "screw rpm %.1f / %.1f", st.time_s, rp.duration_s, st.time_s / (now - wall0),
-                     dem.particles.n_bodies, 1e3 * (st.x[0] - state.x[0]), 1e3 * st.v[0],
-                     rec.rows["screw_rpm"][-1][0], rec.rows["screw_rpm"][-1][1])
+                     "screw rpm %.1f / %.1f", s.time_s, rp.duration_s, s.time_s / (now - wall0),
+                     s.n_particles, 1e3 * (s.position_m[0] - x0[0]), 1e3 * s.velocity_m_s[0],
+                     s.screw_rpm[0], s.screw_rpm[1])
     series = rec.arrays()
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
-    return _summarise(config, series, pitch, model, g, wall_s, window,
-                      info=dict(dt_s=dt, coupling_interval_s=craft.coupling_interval_s,
-                                n_particles_start=particles.n_bodies, bed_file=str(bed.path or ""),
-                                bed_stats=bed.stats.as_dict(), git_revision=_git_revision(),
+    return _summarise(config, series, pitch, model, g, wall_s, sim.window,
+                      info=dict(dt_s=sim.dt_s, coupling_interval_s=sim.interval_s,
+                                n_particles_start=sim.n_particles_start, bed_file=str(sim.bed.path or ""),
+                                bed_stats=sim.bed.stats.as_dict(), git_revision=_git_revision(),
                                 craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
 
 

@@ -83,9 +83,9 @@ def test_a_bed_too_small_for_the_craft_is_refused_naming_the_bed_size():
     from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
     from screw_vehicle_sim.dem.bed import SettledBed
     from screw_vehicle_sim.dem.params import material_table
-    from screw_vehicle_sim.runs import RunParams, place_craft
+    from screw_vehicle_sim.craft_sim import place_craft
 
     model = build_craft(CraftParams(), material_table(load(MaterialsParams, "materials")))
     bed = SettledBed(spheres([[0.015, 0.015, 0.001]]), np.zeros(3), np.array([0.03, 0.03, 0.002]), None, None)
     with pytest.raises(ConfigError, match=r"make bed.length_m/width_m larger"):
-        place_craft(model, bed, RunParams())
+        place_craft(model, bed, rear_clearance_m=0.01, drop_gap_m=5e-4)

@@ -67,7 +67,7 @@ def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
     def dem(meshes):
         return DemSimulation(far, mats, DemParams(timestep_s=1e-3, gravity_m_s2=(0, 0, 0)), meshes=meshes)
 
-    drives = CraftDrives(CraftParams().drive, interval_s=1e-3)
+    drives = CraftDrives(CraftParams().drive, interval_s=1e-3, record=True)
     craft = CoupledCraft(dem, model.parts, model.inertia, state, drives, coupling_steps=1)
     assert craft.coupling_interval_s == drives.interval_s
     rpm = 60.0

@@ -1,0 +1,238 @@
+"""The simulated craft, stepped one interval at a time and commanded as its host commands it.
+
+Two simulations share one interface (``CraftSimulation``), used by ``runs.run`` (the paper's
+protocol) and by the ROS node (``ros.sim_node``):
+
+- ``BedSimulation``: the craft on a settled DEM bed, DEM and multi-body coupled every
+  ``run.coupling_steps`` DEM steps (``craft.coupling``), with the moving window.
+- ``StandSimulation``: the craft held on a test stand, screws turning in air (no grains): each
+  joint carries the screw's and the reflected rotor's inertia, driven by the same drive chain.
+  The lab's no-load check of encoders and PID; it runs thousands of times faster than real time.
+
+Per screw everything on this interface is in the *forward* sense (positive = the spin that
+drives the craft forward: the right screw, left-handed, turns the other way about its axis),
+as the lab's firmware wiring presents it: set-points, rpm, angles, encoder ticks, torque.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import load
+from .craft.assembly import CraftModel, build_craft
+from .craft.coupling import CoupledCraft, part_pose
+from .craft.drives import CraftDrives
+from .craft.rigid_body import initial_state
+from .dem.bed import BedParams, SettledBed, prepare_bed
+from .dem.integrate import place_elements, quat_matrix
+from .dem.moving_window import MovingWindow
+from .dem.params import MaterialsParams, gravity_vector, material_table
+from .dem.simulation import DemSimulation, resolve_timestep
+from .drive import chain
+from .drive.chain import DriveSample, check_rpm
+from .errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+STAND_STEP_S = 1.0e-3  # the stand's joint integration step (the PID frame is 33 ms)
+
+
+@dataclass(frozen=True)
+class CraftSample:
+    """The craft after a step. World frame, SI; per-screw arrays are (2,) = (left, right) in
+    the forward sense (module doc)."""
+
+    time_s: float
+    position_m: np.ndarray  # centre of mass
+    orientation: np.ndarray  # (w, x, y, z)
+    velocity_m_s: np.ndarray
+    angular_velocity_rad_s: np.ndarray
+    markers_m: np.ndarray  # (3, 3) OptiTrack marker positions
+    screw_angle_rad: np.ndarray
+    screw_rpm: np.ndarray
+    screw_torque_nm: np.ndarray  # motor torque on the joint
+    screw_current_a: np.ndarray
+    screw_power_w: np.ndarray  # mechanical: torque x joint speed
+    encoder_ticks: np.ndarray  # cumulative, integer
+    rpm_setpoint: np.ndarray  # what the firmware is holding (0 after its watchdog stopped it)
+    n_particles: int
+
+
+class CraftSimulation:
+    """What both simulations offer: ``command``, ``step``, ``sample``."""
+
+    model: CraftModel
+    drives: CraftDrives
+    signs: np.ndarray  # (2,) forward_spin_sign of each mount
+    interval_s: float
+
+    @property
+    def time_s(self) -> float:
+        raise NotImplementedError
+
+    def command(self, rpm_forward) -> None:
+        """Send both firmware channels a set-point [rpm, forward sense]; it is also the
+        watchdog's keep-alive. Out-of-range values raise ``ConfigError`` (``drive.chain.check_rpm``)."""
+        rpm = [check_rpm(self.drives.params, r) for r in np.asarray(rpm_forward, float).reshape(-1)]
+        if len(rpm) != len(self.signs):
+            raise ConfigError(f"rpm_forward: {len(self.signs)} values (left, right) expected, got {len(rpm)}")
+        self.drives.command(self.signs * np.asarray(rpm))
+
+    def step(self) -> None:
+        raise NotImplementedError
+
+    def _pose(self):
+        raise NotImplementedError
+
+    def sample(self) -> CraftSample:
+        x, q, v, w = self._pose()
+        drive: list[DriveSample | None] = self.drives.latest
+        if drive[0] is None:  # before the first step
+            zeros = np.zeros(len(self.signs))
+            angle = rpm = torque = current = power = zeros
+            ticks = np.zeros(len(self.signs), np.int64)
+        else:
+            angle = self.signs * [d.screw_angle_rad for d in drive]
+            rpm = self.signs * [d.screw_rpm for d in drive]
+            torque = self.signs * [d.joint_torque_nm for d in drive]
+            current = np.abs([d.current_a for d in drive])
+            power = np.array([d.mech_power_w for d in drive])
+            ticks = self.signs.astype(np.int64) * np.array([d.encoder_ticks for d in drive], np.int64)
+        markers = self.model.markers_m @ quat_matrix(q).T + x
+        setpoint = self.signs * [st.rpm_setpoint for st in self.drives.states]
+        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, np.asarray(angle, float),
+                           np.asarray(rpm, float), np.asarray(torque, float), np.asarray(current, float),
+                           power, ticks, np.asarray(setpoint, float), self.n_particles)
+
+    @property
+    def n_particles(self) -> int:
+        return 0
+
+
+def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
+    """The bed settled under the run's gravity (its own cache entry)."""
+    return bed.model_copy(update={"dem": bed.dem.model_copy(update={"gravity_m_s2": gravity_vector(gravity_m_s2)})})
+
+
+def _signs(model: CraftModel) -> np.ndarray:
+    return np.array([m.forward_spin_sign for m in model.mounts], float)
+
+
+def craft_vertices(model: CraftModel, state) -> np.ndarray:
+    """All mesh vertices of the craft in the world frame [m]."""
+    out = []
+    for part in model.parts:
+        pos, q, _, _ = part_pose(part, state, model.inertia)
+        out.append(part.geometry.vertices @ quat_matrix(q).T + pos)
+    return np.concatenate(out)
+
+
+def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, drop_gap_m: float):
+    """The craft level and heading +x, its rearmost point ``rear_clearance_m`` ahead of the
+    rear wall, centred across the bed, its lowest point ``drop_gap_m`` above the highest grain
+    under its footprint. Returns the state and the craft's extent (lo, hi) about its centre."""
+    at_origin = initial_state(model.inertia, x=(0.0, 0.0, 0.0))
+    v = craft_vertices(model, at_origin)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    x = bed.box_lo[0] + rear_clearance_m - lo[0]
+    y = 0.5 * (bed.box_lo[1] + bed.box_hi[1])
+    if x + hi[0] > bed.box_hi[0] or hi[1] - lo[1] > bed.box_hi[1] - bed.box_lo[1]:
+        raise ConfigError(f"bed: the craft ({hi[0] - lo[0]:.3g} x {hi[1] - lo[1]:.3g} m) does not fit on the "
+                          f"bed ({bed.box_hi[0] - bed.box_lo[0]:.3g} x {bed.box_hi[1] - bed.box_lo[1]:.3g} m) "
+                          f"with run.rear_clearance_m = {rear_clearance_m}; make bed.length_m/width_m larger")
+    p = bed.particles
+    ex = np.empty((p.n_elements, 3))
+    place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
+    under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))
+    surface = float((ex[under, 2] + p.e_radius[under]).max()) if under.any() else float(bed.box_lo[2])
+    z = surface + drop_gap_m - model.lowest_point_m
+    return initial_state(model.inertia, x=(x, y, z)), (lo, hi)
+
+
+class BedSimulation(CraftSimulation):
+    """The craft on a DEM bed (module doc). ``config`` is a ``runs.RunConfig``; the bed is
+    prepared at ``config.run``'s gravity (or ``bed`` is used: it must be at that gravity)."""
+
+    def __init__(self, config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
+                 progress: bool = True):
+        rp = config.run
+        self.config = config
+        materials = materials or load(MaterialsParams, config.materials_file)
+        table = material_table(materials)
+        self.bed_params = bed_at_gravity(config.bed, rp.gravity_m_s2)
+        if bed is None:
+            bed = prepare_bed(self.bed_params, materials, cache_dir=config.cache_dir, progress=progress)
+        elif not np.allclose(bed.params.dem.gravity_m_s2, self.bed_params.dem.gravity_m_s2):
+            raise ConfigError(f"bed was settled at gravity {bed.params.dem.gravity_m_s2}, "
+                              f"the run is at {rp.gravity_m_s2} m/s^2")
+        self.bed = bed
+        self.model = build_craft(config.craft, table)
+        self.signs = _signs(self.model)
+        self.start_state, (self._lo, self._hi) = place_craft(self.model, bed, rp.rear_clearance_m, rp.drop_gap_m)
+        wall = table.index(config.bed.wall_material)
+        self.window = MovingWindow.from_bed(rp.moving_window, bed.particles, bed.box_lo, bed.box_hi, wall)
+        particles = bed.particles.subset(np.ones(bed.particles.n_bodies, bool))  # the cached bed stays as it was
+        self.dt_s = resolve_timestep(self.bed_params.dem, particles.e_radius, particles.e_material, table)
+        self.drives = CraftDrives(config.craft.drive, interval_s=rp.coupling_steps * self.dt_s)
+        self.n_particles_start = particles.n_bodies
+
+        def dem_factory(meshes):
+            return DemSimulation(particles, table, self.bed_params.dem, planes=self.window.planes(), meshes=meshes)
+
+        self.craft = CoupledCraft(dem_factory, list(self.model.parts), self.model.inertia, self.start_state,
+                                  self.drives, coupling_steps=rp.coupling_steps)
+        self.interval_s = self.craft.coupling_interval_s
+
+    @property
+    def time_s(self) -> float:
+        return self.craft.state.time_s
+
+    @property
+    def n_particles(self) -> int:
+        return self.craft.dem.particles.n_bodies
+
+    def step(self) -> None:
+        st = self.craft.state
+        if self.window.needs_shift(st.x[0] + self._hi[0]):
+            self.window.shift(self.craft.dem, st.x[0] + self._lo[0])
+        self.craft.step(1)
+        if not np.all(np.isfinite(self.craft.state.x)):
+            raise ConfigError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
+                              f"run.coupling_steps (now {self.config.run.coupling_steps})")
+
+    def _pose(self):
+        st = self.craft.state
+        return st.x, st.q, st.v, st.omega
+
+
+class StandSimulation(CraftSimulation):
+    """The craft on a test stand: chassis fixed at ``position_m``, level, heading +x; the
+    screws turn in air (module doc)."""
+
+    def __init__(self, model: CraftModel, drive_params, position_m=(0.0, 0.0, 0.1), step_s: float = STAND_STEP_S):
+        if not (math.isfinite(step_s) and 0.0 < step_s <= 0.01):
+            raise ConfigError(f"step_s: the stand's step must be in (0, 0.01] s (got {step_s!r})")
+        self.model = model
+        self.signs = _signs(model)
+        self.interval_s = step_s
+        self.drives = CraftDrives(drive_params, interval_s=step_s)
+        self.joints = [chain.JointState(r.axial_inertia_kg_m2 + r.reflected_inertia_kg_m2)
+                       for r in model.inertia.rotors]
+        self._x = np.asarray(position_m, float)
+        self._steps = 0
+
+    @property
+    def time_s(self) -> float:
+        return self._steps * self.interval_s
+
+    def step(self) -> None:
+        for k, (st, joint) in enumerate(zip(self.drives.states, self.joints)):
+            self.drives.latest[k] = chain.run_on_joint(self.drives.params, st, joint, self.interval_s,
+                                                       dt_s=self.interval_s)[-1]
+        self._steps += 1
+
+    def _pose(self):
+        return self._x, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), np.zeros(3)
