@@ -16,6 +16,7 @@ ROS_WHEELS = [
     "ros-diagnostic-msgs",
 ]
 
+
 setup(
     name=package_name,
     version="0.1.0",
@@ -36,6 +37,11 @@ setup(
         "pyyaml>=6.0",
         "pydantic>=2.5",
         "matplotlib>=3.7",  # run and reproduction plots
+        # MCAP recording and reading, no ROS needed (the analysis reads real recordings too);
+        # rosbags supplies the message definitions and decodes CDR without rclpy
+        "mcap>=1.2",
+        "mcap-ros2-support>=0.5",
+        "rosbags>=0.10",
     ],
     extras_require={
         # On a ROS 2 machine colcon uses the system rclpy; elsewhere these wheels provide it.
@@ -50,6 +56,7 @@ setup(
     entry_points={
         "console_scripts": [
             "screw-vehicle-sim = screw_vehicle_sim.cli:main",
+            "sim_node = screw_vehicle_sim.sim_node:main",
         ],
     },
 )

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from pathlib import Path
 
 from .errors import ScrewSimError
 
@@ -63,6 +64,17 @@ def _bench(args) -> int:
     return bench.main(args.rest)
 
 
+def _recover_mcap(args) -> int:
+    from .mcap_log import recover
+
+    out = args.output or str(Path(args.input).with_name(Path(args.input).stem + "_recovered.mcap"))
+    report = recover(args.input, out)
+    state = "complete" if report.complete else f"cut short ({report.error})"
+    print(f"{args.input}: {state}; {report.messages} messages on {report.channels} topics and "
+          f"{report.metadata} metadata records written to {out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="screw-vehicle-sim", description="Screw-propelled vehicle in granular media.")
     ap.add_argument("-q", "--quiet", action="store_true", help="warnings only (no progress lines)")
@@ -84,6 +96,11 @@ def main(argv=None) -> int:
     r.add_argument("--cache-dir", help="where settled beds are kept")
     r.add_argument("--out", default="run_out", help="folder for run.npz, run.json, run.png (default: run_out)")
     r.set_defaults(func=_run)
+    m = sub.add_parser("recover-mcap", help="rewrite the readable part of an MCAP file cut short (a killed "
+                                            "recording) as a clean file with summary and statistics")
+    m.add_argument("input", help="the damaged .mcap")
+    m.add_argument("output", nargs="?", help="the clean file (default: INPUT_recovered.mcap beside it)")
+    m.set_defaults(func=_recover_mcap)
     be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
     be.add_argument("rest", nargs=argparse.REMAINDER)
     be.set_defaults(func=_bench)

@@ -190,7 +190,7 @@ def plot_run(result: RunResult, path) -> None:
 
 # --------------------------------------------------------------------------- set-up
 
-def _git_revision() -> str:
+def git_revision() -> str:
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
                              capture_output=True, text=True, timeout=5)
@@ -264,7 +264,7 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     return _summarise(config, series, pitch, model, g, wall_s, sim.window,
                       info=dict(dt_s=sim.dt_s, coupling_interval_s=sim.interval_s,
                                 n_particles_start=sim.n_particles_start, bed_file=str(sim.bed.path or ""),
-                                bed_stats=sim.bed.stats.as_dict(), git_revision=_git_revision(),
+                                bed_stats=sim.bed.stats.as_dict(), git_revision=git_revision(),
                                 craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
 
 

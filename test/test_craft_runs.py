@@ -4,35 +4,19 @@ rest on the grains, drive forward, drive straight, keep a bounded particle count
 The coupling-interval study (halving it) is a campaign, not a test: one run per interval is
 one realisation of a chaotic bed (python -m screw_vehicle_sim.reproduce coupling).
 
-Each run is done once per session and shared by the tests that read it.
+Each run is done once per session and shared by the tests that read it; the bed is
+``conftest.coarse``.
 """
 import math
 
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.dem.bed import prepare_bed
 from screw_vehicle_sim.config import load
 from screw_vehicle_sim.dem.params import MaterialsParams
-from screw_vehicle_sim.runs import RunConfig, bed_at_gravity, load_run_config, run
+from screw_vehicle_sim.runs import load_run_config, run
 
 G = 9.81
-
-
-@pytest.fixture(scope="module")
-def coarse(tmp_path_factory):
-    """The coarse run config on a 0.20 x 0.17 x 0.06 m bed (4500 grains of 8 mm): the craft's
-    0.13 m width with 2.5 grains either side, deep enough that the screws stay off the floor
-    for 2 s; the moving window recycles 4 cm slabs as it drives."""
-    base = load_run_config("run_coarse")
-    data = base.model_dump()
-    data["bed"].update(length_m=0.20, width_m=0.17, depth_m=0.06)
-    data["cache_dir"] = str(tmp_path_factory.mktemp("beds"))
-    data["run"].update(log_every_s=60.0)
-    cfg = RunConfig.model_validate(data)
-    materials = load(MaterialsParams, cfg.materials_file)
-    bed = prepare_bed(bed_at_gravity(cfg.bed, G), materials, cache_dir=cfg.cache_dir, progress=False)
-    return cfg, materials, bed
 
 
 _RUNS = {}

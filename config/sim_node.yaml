@@ -1,0 +1,27 @@
+# Parameters of `ros2 run screw_vehicle_sim sim_node` (loaded unless --params-file names another).
+# Field meanings, types and allowed ranges: screw_vehicle_sim/sim_node.py, SimNodeParams.
+sim_node:
+  ros__parameters:
+    simulation: bed            # bed: the craft on the DEM bed; stand: on a test stand, screws in air (fast)
+    run_config: run_coarse     # config/<name>.yaml: bed, craft, coupling (its run.rpm is not used)
+    screw: ""                  # P4 / P6 / P8; "" keeps the run config's
+    gravity: ""                # earth / moon / ceres / a value in m/s^2; "" keeps the run config's
+    real_time: false           # pace to wall time; the coarse bed runs at ~1/150 of real time, the stand far faster
+    duration_s: 0.0            # stop after this much simulation time [s]; 0: until SIGINT / SIGTERM
+    tracker_name: screw_craft  # the Motive asset name: /vrpn_mocap/<tracker_name>/pose
+    world_frame: world
+    base_frame: base_link
+    encoder_rate_hz: 30.0      # the host's loop_rate polling the Arduino's `e` command
+    ground_truth_rate_hz: 100.0
+    clock_period_s: 0.001      # simulation time between /clock messages
+    diagnostics_period_s: 1.0  # wall time between /diagnostics messages
+    record: true
+    record_path: ""            # "" -> recordings/sim_<UTC time>.mcap
+    mocap:
+      rate_hz: 120.0
+      noise_std_m: 0.0002      # per-axis marker jitter
+      latency_s: 0.005         # exposure to delivery
+      dropout_probability: 0.01  # per marker and frame; one lost marker loses the 3-marker body
+      min_markers: 3
+      stamp: receive           # receive: stamped on arrival (vrpn_mocap); capture: at exposure (mocap4r2)
+      seed: 0

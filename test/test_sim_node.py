@@ -1,0 +1,388 @@
+"""The ROS 2 node, launchless: real rclpy, in-process executors (ros_interfaces.md section 4.2).
+
+Most tests use the stand simulation (screws in air, thousands of times faster than the bed);
+one drives the craft on the coarse test bed. The MCAP tests read the node's recording back
+with rosbags and with the mcap reader; the crash tests run the node as a process.
+"""
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.spatial.transform import Rotation
+
+rclpy = pytest.importorskip("rclpy")
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+from screw_vehicle_sim.sim_node import SimNode  # noqa: E402
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def ctx():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    yield context
+    rclpy.shutdown(context=context)
+
+
+class Harness:
+    """The node plus a probe node that commands it and listens to every topic it publishes."""
+
+    def __init__(self, ctx, tmp_path, simulation=None, **params):
+        params = {"simulation": "stand", "record_path": str(tmp_path / "run.mcap"), **params}
+        self.node = SimNode(simulation=simulation, context=ctx,
+                            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        self.probe = rclpy.create_node("probe", context=ctx)
+        self.got = defaultdict(list)
+        subs = []
+        for role, t in self.node.topics.items():
+            if t.direction == "out":
+                best_effort = t.qos.reliability == ReliabilityPolicy.BEST_EFFORT
+                qos = qos_profile_sensor_data if best_effort else QoSProfile(depth=10000)
+                subs.append(self.probe.create_subscription(t.type, t.name, self.got[role].append, qos))
+        self.cmd = self.probe.create_publisher(Float64MultiArray, "screw_vehicle/cmd_rpm", 100)
+        # discovery first, so the node does not run ahead before anyone listens
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and not (self.cmd.get_subscription_count() > 0
+                                              and self.node.command_sub.get_publisher_count() > 0
+                                              and all(s.get_publisher_count() > 0 for s in subs)):
+            time.sleep(0.02)
+        assert self.cmd.get_subscription_count() > 0
+        self.ex = SingleThreadedExecutor(context=ctx)
+        self.ex.add_node(self.node)
+        self.ex.add_node(self.probe)
+
+    @property
+    def t(self) -> float:
+        return self.node.sim.time_s
+
+    def send(self, *values):
+        self.cmd.publish(Float64MultiArray(data=[float(v) for v in values]))
+
+    def run_until(self, t_end, command=None, period_s=1 / 30):
+        """Spin until simulation time ``t_end``, sending ``command`` every ``period_s`` as a host would."""
+        next_cmd = self.t
+        while self.t < t_end:
+            if command is not None and self.t >= next_cmd:
+                self.send(*command)
+                next_cmd += period_s
+            self.ex.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, predicate, timeout_s=20.0):
+        end = time.monotonic() + timeout_s
+        while not predicate() and time.monotonic() < end:
+            self.ex.spin_once(timeout_sec=0.01)
+        assert predicate()
+
+    def drain(self, quiet_s=0.3, timeout_s=20.0):
+        """Stop stepping and let the probe take everything in flight (until quiet for ``quiet_s``)."""
+        self.node.done = True
+        end = time.monotonic() + timeout_s
+        last, n = time.monotonic(), -1
+        while time.monotonic() < end and time.monotonic() - last < quiet_s:
+            self.ex.spin_once(timeout_sec=0.01)
+            total = sum(len(v) for v in self.got.values())
+            if total != n:
+                n, last = total, time.monotonic()
+
+    def close(self):
+        self.node.close()
+        self.ex.shutdown()
+        self.probe.destroy_node()
+        self.node.destroy_node()
+
+
+def _stamp_s(msg) -> float:
+    return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+
+
+def test_60_rpm_gives_cpr_ticks_per_second_and_the_clock_follows(ctx, tmp_path):
+    h = Harness(ctx, tmp_path)
+    try:
+        h.run_until(3.0, command=(60.0, 60.0))
+        h.drain()
+        cpr = h.node.counts_per_rev
+        js = h.got["joint_states"]
+        t = np.array([_stamp_s(m) for m in js])
+        pos = np.array([m.position for m in js])
+        late = t >= 2.0  # the PID settles within about 1 s
+        rate = np.polyfit(t[late], pos[late], 1)[0] / (2 * math.pi) * cpr  # ticks per second
+        print(f"\nencoder rates {rate} ticks/s; expected {cpr:.1f} (CPR {cpr:.2f}, 60 rpm)")
+        assert rate == pytest.approx([cpr, cpr], rel=0.02)
+        vel = np.array([m.velocity for m in js])[late].mean(axis=0)
+        assert vel == pytest.approx([2 * math.pi] * 2, rel=0.02)  # JointState velocity agrees, rad/s
+        ticks = np.array([m.data for m in h.got["encoders"]])
+        assert len(ticks) == len(js)  # published together, at the host's 30 Hz
+        np.testing.assert_array_equal(ticks, np.round(pos * cpr / (2 * math.pi)).astype(int))
+        assert len(js) == pytest.approx(h.t * 30, abs=2)
+        clock = np.array([_clock_s(m) for m in h.got["clock"]])
+        assert np.all(np.diff(clock) > 0) and clock[-1] == pytest.approx(h.t, abs=1.5e-3)  # the simulation's time
+    finally:
+        h.close()
+
+
+def _clock_s(m) -> float:
+    return m.clock.sec + 1e-9 * m.clock.nanosec
+
+
+def test_bad_commands_are_refused_or_clamped_logged_once_and_the_node_runs_on(ctx, tmp_path, capfd):
+    h = Harness(ctx, tmp_path)
+    try:
+        limit = h.node.rpm_limit
+        for bad in [(math.nan, 10.0), (10.0, math.inf), (1.0, 2.0, 3.0), ()]:
+            for _ in range(3):
+                n = h.node.commands_received
+                h.send(*bad)
+                h.spin_until(lambda: h.node.commands_received == n + 1)
+        h.run_until(h.t + 0.1)
+        assert h.node.problems["command_not_finite"] == 6
+        assert h.node.problems["command_wrong_length"] == 6
+        assert h.node.commands_applied == 0  # none of them reached the firmware
+        np.testing.assert_array_equal(h.node.sim.sample().rpm_setpoint, [0.0, 0.0])
+
+        h.send(-1e6, 2 * limit)
+        h.spin_until(lambda: h.node.commands_applied == 1)
+        h.run_until(h.t + 0.01)
+        np.testing.assert_allclose(h.node.sim.sample().rpm_setpoint, [-limit, limit], rtol=1e-12)
+
+        t0 = h.t
+        for _ in range(2000):  # a flood: the node's queue keeps the last 10, the latest before each step wins
+            h.send(30.0, 30.0)
+        h.spin_until(lambda: h.node.commands_applied >= 2)
+        h.run_until(t0 + 0.5)
+        assert h.t >= t0 + 0.5  # still stepping
+        np.testing.assert_allclose(h.node.sim.sample().rpm_setpoint, [30.0, 30.0])
+        h.drain()
+        err = capfd.readouterr().err
+        assert err.count("rpm command refused: not finite") == 1
+        assert err.count("rpm command refused: 2 values") == 1
+        assert err.count("clamped to") == 1
+    finally:
+        h.close()
+
+
+def test_the_firmware_watchdog_stops_the_motors_when_commands_stop(ctx, tmp_path):
+    h = Harness(ctx, tmp_path)
+    try:
+        h.send(60.0, 60.0)
+        h.spin_until(lambda: h.node.commands_applied == 1)
+        t_cmd = h.node.sim.drives.states[0].last_command_ns * 1e-9  # when the firmware took it
+        timeout = h.node.sim.drives.params.firmware.auto_stop_s
+
+        def step_to(t):  # exact steps, no executor overshoot
+            while h.t < t - 1e-9:
+                h.node.step_once()
+            return h.node.sim.sample()
+
+        s = step_to(t_cmd + timeout - 0.01)
+        assert s.rpm_setpoint == pytest.approx([60.0, 60.0]) and s.screw_rpm == pytest.approx([60, 60], rel=0.05)
+        s = step_to(t_cmd + timeout + 0.002)  # AUTO_STOP acts at the first step past the timeout
+        np.testing.assert_array_equal(s.rpm_setpoint, [0.0, 0.0])
+        s = step_to(t_cmd + timeout + 0.5)
+        assert np.abs(s.screw_rpm).max() < 6.0  # braked by its own back-EMF
+    finally:
+        h.close()
+
+
+# rosbags (0.11) refuses a float64[] left empty as Fast CDR writes it (length, then padding to
+# 8 bytes before the absent elements): /joint_states from encoders has no effort, as on the
+# hardware. Those messages are checked through mcap_ros2, which decodes them.
+ROSBAGS_REFUSES = {"/joint_states"}
+
+
+def _read_rosbags(path):
+    """{topic: type}, {topic: [(log time ns, message or raw bytes)]} as rosbags reads them."""
+    from rosbags.highlevel import AnyReader
+
+    out = defaultdict(list)
+    with AnyReader([Path(path)]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        for conn, log_ns, raw in reader.messages():
+            out[conn.topic].append((log_ns, bytes(raw) if conn.topic in ROSBAGS_REFUSES
+                                    else reader.deserialize(raw, conn.msgtype)))
+    return types, out
+
+
+def test_the_recording_holds_every_topic_as_published(ctx, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.reader import read_ros2_messages
+
+    h = Harness(ctx, tmp_path, **{"mocap.dropout_probability": 0.1, "mocap.seed": 5})
+    try:
+        h.run_until(2.0, command=(45.0, 45.0))
+        h.drain()
+        counts = dict(h.node.recorder.counts)
+        path = h.node.recorder.path
+        T = h.t  # the simulated time (the last step overshoots 2 s by up to one executor callback)
+    finally:
+        h.close()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == sum(counts.values())
+        assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
+        channels = {c.topic: c for c in summary.channels.values()}
+        for c in channels.values():
+            assert c.message_encoding == "cdr" and c.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert isinstance(yaml.safe_load(c.metadata["offered_qos_profiles"]), list)
+        qos = yaml.safe_load(channels["/vrpn_mocap/screw_craft/pose"].metadata["offered_qos_profiles"])[0]
+        assert qos["reliability"] == "best_effort"  # as vrpn_mocap offers it
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+    params = yaml.safe_load(meta["screw_vehicle_sim"]["node_parameters"])
+    assert params["simulation"] == "stand" and params["mocap"]["seed"] == 5
+    assert meta["screw_vehicle_sim"]["git_revision"]
+
+    types, msgs = _read_rosbags(path)
+    assert types["/vrpn_mocap/screw_craft/pose"] == "geometry_msgs/msg/PoseStamped"
+    assert types["/joint_states"] == "sensor_msgs/msg/JointState"
+    assert types["/screw_vehicle/cmd_rpm"] == "std_msgs/msg/Float64MultiArray"  # received topics too
+    assert {k: len(v) for k, v in msgs.items()} == {k: v for k, v in counts.items() if v}
+    assert len(msgs["/clock"]) == pytest.approx(T / 1e-3, abs=2)
+    assert len(msgs["/screw_vehicle/encoders"]) == pytest.approx(T * 30, abs=2)
+    assert len(msgs["/sim/ground_truth/odom"]) == pytest.approx(T * 100, abs=2)
+    frames = T * 120  # (less one or two still in flight: 5 ms latency)
+    poses = len(msgs["/vrpn_mocap/screw_craft/pose"])
+    markers = [len(msgs[f"/screw_craft/marker{i}/pose"]) for i in range(3)]
+    assert 0.6 * frames < poses < 0.85 * frames  # (1 - 0.1)^3 = 0.73 of frames keep all three markers
+    assert all(poses < m < frames + 1 for m in markers)
+    # log times are the header stamps (simulation time)
+    odom = msgs["/sim/ground_truth/odom"]
+    assert all(log_ns == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for log_ns, m in odom)
+    # values as published: every message the probe received is in the file, unchanged
+    for role, topic, share in (("ground_truth", "/sim/ground_truth/odom", 0.9),
+                               ("mocap_pose", "/vrpn_mocap/screw_craft/pose", 0.0)):  # best effort: some lost
+        recorded = {_pose_key(m) for _, m in msgs[topic]}
+        received = [_pose_key(m) for m in h.got[role]]
+        assert len(received) > share * len(recorded) and received and set(received) <= recorded
+    decoded = [m.ros_msg for m in read_ros2_messages(str(path), topics=["/joint_states"])]
+    assert len(decoded) == counts["/joint_states"] and list(decoded[-1].name) == ["screw_left_joint", "screw_right_joint"]
+    assert decoded[-1].effort == []  # as the hardware's: the encoders measure no torque
+    recorded = {_joint_key(m) for m in decoded}  # (not byte for byte: Fast CDR's padding bytes are arbitrary)
+    received = [_joint_key(m) for m in h.got["joint_states"]]
+    assert len(received) > 0.9 * len(recorded) and set(received) <= recorded
+
+
+def _joint_key(m):
+    return (m.header.stamp.sec, m.header.stamp.nanosec, tuple(m.position), tuple(m.velocity))
+
+
+def _pose_key(m):
+    p = m.pose.pose if hasattr(m.pose, "pose") else m.pose
+    return (m.header.stamp.sec, m.header.stamp.nanosec, p.position.x, p.position.y, p.position.z, p.orientation.w)
+
+
+def _node_process(record_path, *params):
+    args = [sys.executable, "-m", "screw_vehicle_sim.sim_node", "--ros-args", "-p", "simulation:=stand",
+            "-p", "real_time:=true", "-p", f"record_path:={record_path}", *sum((["-p", p] for p in params), [])]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=dict(os.environ),
+                            cwd=PACKAGE_ROOT)
+
+
+def _wait_for_data(path, proc, min_bytes=20_000, timeout_s=60.0):
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if path.exists() and path.stat().st_size > min_bytes:
+            return
+        assert proc.poll() is None, proc.stdout.read().decode()
+        time.sleep(0.1)
+    proc.kill()
+    raise AssertionError(f"no data in {path} after {timeout_s} s: {proc.stdout.read().decode()}")
+
+
+def test_a_sigkilled_run_is_recovered_with_everything_written(tmp_path):
+    from mcap.reader import make_reader
+
+    from screw_vehicle_sim.mcap_log import recover
+
+    path = tmp_path / "killed.mcap"
+    proc = _node_process(path)
+    _wait_for_data(path, proc)
+    time.sleep(1.5)  # a second more of flushed chunks
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    with open(path, "rb") as f:
+        try:
+            has_summary = make_reader(f).get_summary() is not None
+        except Exception:  # noqa: BLE001 - the mcap reader's error for a file without a footer
+            has_summary = False
+    assert not has_summary  # killed: no summary was written
+    out = tmp_path / "recovered.mcap"
+    result = subprocess.run([sys.executable, "-m", "screw_vehicle_sim.cli", "recover-mcap", str(path), str(out)],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    report = recover(path, tmp_path / "again.mcap")
+    assert not report.complete and report.messages > 500
+    types, msgs = _read_rosbags(out)
+    assert sum(len(v) for v in msgs.values()) == report.messages
+    clock = [_clock_s(m) for _, m in msgs["/clock"]]
+    assert len(clock) > 500 and np.all(np.diff(clock) > 0)  # in order, nothing repeated
+    with open(out, "rb") as f:
+        meta = {m.name for m in make_reader(f).iter_metadata()}
+    assert "screw_vehicle_sim" in meta  # the configuration survives
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_sigint_and_sigterm_shut_down_cleanly_with_a_complete_file(tmp_path, sig):
+    from mcap.reader import make_reader
+
+    path = tmp_path / "stopped.mcap"
+    proc = _node_process(path)
+    _wait_for_data(path, proc, min_bytes=5_000)
+    proc.send_signal(sig)
+    assert proc.wait(timeout=20) == 0
+    with open(path, "rb") as f:
+        stats = make_reader(f).get_summary().statistics
+    assert stats.message_count > 100
+
+
+def test_the_craft_on_the_bed_moves_forward_in_the_mocap_poses(ctx, tmp_path, coarse):
+    from screw_vehicle_sim.craft_sim import BedSimulation
+
+    cfg, materials, bed = coarse
+    h = Harness(ctx, tmp_path, simulation=BedSimulation(cfg, materials=materials, bed=bed, progress=False))
+    try:
+        h.run_until(0.45, command=(60.0, 60.0))
+        h.drain()
+        poses = h.got["mocap_pose"]
+        x = np.array([p.pose.position.x for p in poses])
+        markers = np.array([m.point.x for m in h.got["marker0"]])
+        print(f"\nmocap pose moved {1e3 * (x[-1] - x[0]):.1f} mm, marker 0 {1e3 * (markers[-1] - markers[0]):.1f} mm")
+        assert x[-1] - x[0] > 0.005  # forward, by more than 5 mm in 0.45 s
+        assert markers[-1] - markers[0] > 0.005
+        # the pose is the pivot (marker centroid) of the true pose, exposed latency_s before its stamp
+        odom = h.got["ground_truth"]
+        t_odom = np.array([_stamp_s(o) for o in odom])
+        pivot = h.node.camera.pivot
+        truth = np.array([_pos(o.pose.pose) + Rotation.from_quat(_xyzw(o.pose.pose)).apply(pivot) for o in odom])
+        t_pose = np.array([_stamp_s(p) for p in poses]) - h.node.params.mocap.latency_s
+        ok = (t_pose >= t_odom[0]) & (t_pose <= t_odom[-1])
+        expected = np.column_stack([np.interp(t_pose[ok], t_odom, truth[:, k]) for k in range(3)])
+        err = np.array([_pos(p.pose) for p in poses])[ok] - expected
+        print(f"mocap pose error: rms {1e3 * np.sqrt((err ** 2).mean()):.3f} mm (marker noise "
+              f"{1e3 * h.node.params.mocap.noise_std_m:.2f} mm per axis)")
+        assert np.abs(err).max() < 1e-3
+        diag = {kv.key: kv.value for kv in h.got["diagnostics"][-1].status[0].values} if h.got["diagnostics"] else {}
+        assert not diag or int(diag["particles"]) == bed.particles.n_bodies
+    finally:
+        h.close()
+
+
+def _pos(pose):
+    return np.array([pose.position.x, pose.position.y, pose.position.z])
+
+
+def _xyzw(pose):
+    return [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
