@@ -8,6 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -17,7 +20,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- numba, trimesh, pydantic and mcap come from pip (python3-numba is too old on most distros); see README -->
+  <!-- numba, trimesh, pydantic, mcap, mcap-ros2-support and rosbags come from pip
+       (python3-numba is too old on most distros); see README -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -46,7 +46,9 @@ setup(
     extras_require={
         # On a ROS 2 machine colcon uses the system rclpy; elsewhere these wheels provide it.
         "ros": ROS_WHEELS,
-        "test": ["pytest>=7", "meshio>=5.3"],
+        # colcon in the rclpy venv: test_colcon builds the package as a ROS 2 machine does
+        "test": ["pytest>=7", "meshio>=5.3", "colcon-core", "colcon-ros", "colcon-python-setup-py",
+                 "colcon-package-information", "catkin-pkg", "ros-ament-package"],
     },
     zip_safe=False,
     maintainer="screw_vehicle_sim developers",

@@ -33,6 +33,7 @@ from .dem.params import MaterialsParams, gravity_vector, material_table
 from .dem.simulation import DemSimulation, resolve_timestep
 from .drive import chain
 from .drive.chain import DriveSample, check_rpm
+from .drive.sabertooth import PacketError, parse_packet, signed_power
 from .errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -80,6 +81,33 @@ class CraftSimulation:
         if len(rpm) != len(self.signs):
             raise ConfigError(f"rpm_forward: {len(self.signs)} values (left, right) expected, got {len(rpm)}")
         self.drives.command(self.signs * np.asarray(rpm))
+
+    def sabertooth_serial(self, data: bytes) -> tuple[int, list[str]]:
+        """Packet-serial bytes for the Sabertooth, as a host driving it directly sends them:
+        motor 1 = left, motor 2 = right, power in the forward sense. Packets for another
+        address are ignored, as the driver does; malformed ones are dropped. Returns the number
+        applied and why the others were dropped."""
+        address = self.drives.params.driver.address
+        applied, dropped = 0, []
+        buf = bytes(data)
+        i = 0
+        while i < len(buf):
+            if buf[i] < 128:  # the driver resynchronises on the next address byte
+                dropped.append(f"byte {buf[i]} outside a packet")
+                i += 1
+                continue
+            try:
+                addr, command, value = parse_packet(buf[i:i + 4])
+                motor, power = signed_power(command, value)
+            except PacketError as err:
+                dropped.append(str(err))
+                i += 1
+                continue
+            i += 4
+            if addr == address:
+                chain.direct_power(self.drives.states[motor - 1], int(self.signs[motor - 1]) * power)
+                applied += 1
+        return applied, dropped
 
     def step(self) -> None:
         raise NotImplementedError

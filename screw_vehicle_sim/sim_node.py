@@ -44,7 +44,7 @@ from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension, UInt8MultiArray
 
 from .config import Params, config_dir, validate
 from .craft.assembly import build_craft
@@ -96,6 +96,7 @@ class Topic:
 def topics(tracker: str) -> dict[str, Topic]:
     rows = [
         Topic("rpm_command", "screw_vehicle/cmd_rpm", Float64MultiArray, RELIABLE_10, "in"),
+        Topic("sabertooth_serial", "screw_vehicle/sabertooth_serial", UInt8MultiArray, RELIABLE_10, "in"),
         Topic("clock", "/clock", ClockMsg, RELIABLE_10, "out"),
         Topic("encoders", "screw_vehicle/encoders", Int64MultiArray, RELIABLE_10, "out"),
         Topic("joint_states", "joint_states", JointState, RELIABLE_10, "out"),
@@ -192,8 +193,10 @@ class SimNode(Node):
                     for role, t in self.topics.items() if t.direction == "out"}
         cmd = self.topics["rpm_command"]
         self.command_sub = self.create_subscription(cmd.type, cmd.name, self._on_rpm_command, cmd.qos)
+        raw = self.topics["sabertooth_serial"]
+        self.serial_sub = self.create_subscription(raw.type, raw.name, self._on_sabertooth_serial, raw.qos)
         self._pending: np.ndarray | None = None
-        self.problems: dict[str, int] = {}
+        self.counters: dict[str, int] = {}  # input events by kind (refused, clamped, ...), in /diagnostics
         self.commands_received = 0
         self.commands_applied = 0
         self._every = dict(clock=_Every(p.clock_period_s), encoders=_Every(1.0 / p.encoder_rate_hz),
@@ -261,8 +264,8 @@ class SimNode(Node):
     # ------------------------------------------------------------------ input
     def _problem(self, kind: str, text: str) -> None:
         """Log each kind of bad input once; count every occurrence (diagnostics)."""
-        self.problems[kind] = self.problems.get(kind, 0) + 1
-        if self.problems[kind] == 1:
+        self.counters[kind] = self.counters.get(kind, 0) + 1
+        if self.counters[kind] == 1:
             self.get_logger().warning(f"{text} (logged once; counted in /diagnostics as {kind})")
 
     def _record(self, role: str, msg, time_s: float) -> None:
@@ -286,8 +289,16 @@ class SimNode(Node):
                                              "the motors' no-load speed")
             values = np.clip(values, -self.rpm_limit, self.rpm_limit)
         if self._pending is not None:
-            self.problems["commands_coalesced"] = self.problems.get("commands_coalesced", 0) + 1
+            self.counters["commands_coalesced"] = self.counters.get("commands_coalesced", 0) + 1
         self._pending = values
+
+    def _on_sabertooth_serial(self, msg: UInt8MultiArray) -> None:
+        """Raw packet-serial bytes, applied at once (the driver acts on each packet as it arrives)."""
+        self._record("sabertooth_serial", msg, self.sim.time_s)
+        applied, dropped = self.sim.sabertooth_serial(bytes(msg.data))
+        self.counters["sabertooth_packets"] = self.counters.get("sabertooth_packets", 0) + applied
+        for why in dropped:
+            self._problem("sabertooth_dropped", f"Sabertooth packet dropped: {why}")
 
     # ------------------------------------------------------------------ stepping
     def _tick(self) -> None:
@@ -375,7 +386,7 @@ class SimNode(Node):
                 m.point.x, m.point.y, m.point.z = (float(v) for v in frame.markers_m[i])
                 self._send(f"marker{i}", m, frame.stamp_s)
         if frame.pose is None:
-            self.problems["mocap_body_lost"] = self.problems.get("mocap_body_lost", 0) + 1
+            self.counters["mocap_body_lost"] = self.counters.get("mocap_body_lost", 0) + 1
             return
         pos, q = frame.pose
         msg = PoseStamped()
@@ -422,7 +433,7 @@ class SimNode(Node):
                   "real_time_factor": f"{rtf:.4g}", "step_rate_hz": f"{(self.steps - steps0) / dt_wall:.4g}",
                   "step_s": f"{self.sim.interval_s:.4g}", "particles": str(self.sim.n_particles),
                   "commands_received": str(self.commands_received), "commands_applied": str(self.commands_applied),
-                  **{k: str(v) for k, v in sorted(self.problems.items())}}
+                  **{k: str(v) for k, v in sorted(self.counters.items())}}
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = stamp(self.sim.time_s)

@@ -147,8 +147,8 @@ def test_bad_commands_are_refused_or_clamped_logged_once_and_the_node_runs_on(ct
                 h.send(*bad)
                 h.spin_until(lambda: h.node.commands_received == n + 1)
         h.run_until(h.t + 0.1)
-        assert h.node.problems["command_not_finite"] == 6
-        assert h.node.problems["command_wrong_length"] == 6
+        assert h.node.counters["command_not_finite"] == 6
+        assert h.node.counters["command_wrong_length"] == 6
         assert h.node.commands_applied == 0  # none of them reached the firmware
         np.testing.assert_array_equal(h.node.sim.sample().rpm_setpoint, [0.0, 0.0])
 
@@ -386,3 +386,71 @@ def _pos(pose):
 
 def _xyzw(pose):
     return [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
+
+
+def test_invalid_parameters_are_refused_naming_the_field_and_the_range(ctx, tmp_path):
+    from screw_vehicle_sim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"sim_node\.mocap\.rate_hz.*greater than 0"):
+        SimNode(context=ctx, parameter_overrides=[Parameter("simulation", value="stand"),
+                                                  Parameter("record", value=False),
+                                                  Parameter("mocap.rate_hz", value=-5.0)])
+    bad = subprocess.run([sys.executable, "-m", "screw_vehicle_sim.sim_node", "--ros-args", "-p",
+                          "simulation:=stand", "-p", "record:=false", "-p", "screw:=P5"],
+                         capture_output=True, text=True, timeout=60, cwd=PACKAGE_ROOT)
+    assert bad.returncode == 2 and "sim_node.screw" in bad.stderr
+
+
+def test_structural_parameters_are_read_only_and_pacing_can_change(ctx, tmp_path):
+    h = Harness(ctx, tmp_path, record=False)
+    try:
+        assert not h.node.set_parameters([Parameter("screw", value="P4")])[0].successful
+        assert h.node.set_parameters([Parameter("real_time", value=True)])[0].successful
+        assert not h.node.set_parameters([Parameter("real_time", value="yes")])[0].successful
+        t0, w0 = h.t, time.monotonic()
+        h.spin_until(lambda: time.monotonic() - w0 > 0.5)
+        assert h.t - t0 == pytest.approx(time.monotonic() - w0, abs=0.1)  # paced to wall time
+    finally:
+        h.close()
+
+
+def test_raw_sabertooth_packets_drive_a_motor_open_loop_until_an_rpm_command(ctx, tmp_path):
+    from std_msgs.msg import UInt8MultiArray
+
+    from screw_vehicle_sim.drive.sabertooth import motor_packet
+
+    h = Harness(ctx, tmp_path)
+    try:
+        serial = h.probe.create_publisher(UInt8MultiArray, "screw_vehicle/sabertooth_serial", 10)
+        h.spin_until(lambda: h.node.serial_sub.get_publisher_count() > 0)
+        good = motor_packet(128, 1, 64)  # motor 1 (left) forward at half power
+        corrupt = bytes([128, 4, 64, 0])  # motor 2 with a wrong checksum: the driver ignores it
+        serial.publish(UInt8MultiArray(data=list(good + corrupt)))
+        h.spin_until(lambda: h.node.counters.get("sabertooth_packets", 0) == 1)
+        h.run_until(h.t + 1.0)
+        s = h.node.sim.sample()
+        no_load = h.node.rpm_limit
+        print(f"\nhalf power: {s.screw_rpm} rpm (no-load {no_load:g})")
+        assert 0.40 * no_load < s.screw_rpm[0] < 0.52 * no_load  # 64/127 of the voltage, less friction
+        assert s.screw_rpm[1] == 0.0 and h.node.counters["sabertooth_dropped"] >= 1
+        h.run_until(h.t + 1.5, command=(30.0, 30.0))  # an m command hands it back to the PID
+        assert h.node.sim.sample().screw_rpm == pytest.approx([30.0, 30.0], rel=0.05)
+    finally:
+        h.close()
+
+
+def test_the_interface_table_lists_every_topic_with_its_type():
+    from screw_vehicle_sim.sim_node import topics
+
+    doc = (PACKAGE_ROOT / "docs" / "ros_interface.md").read_text()
+    rows = {line.split("|")[1].strip(): line for line in doc.splitlines() if line.startswith("| `")}
+    listed = " ".join(rows)
+    roles = yaml.safe_load((PACKAGE_ROOT / "config" / "topic_roles.yaml").read_text())["sim_node"]
+    for t in topics("screw_craft").values():
+        name = t.name if not t.name.startswith("screw_craft/marker") else "screw_craft/marker{0,1,2}/pose"
+        assert f"`{name}`" in listed, f"{t.name} missing from docs/ros_interface.md"
+        row = next(r for k, r in rows.items() if f"`{name}`" in k)
+        assert f"{t.type.__module__.split('.')[0]}/{t.type.__name__}" in row
+    for role, topic in roles.items():  # the analysis' mapping names topics the node publishes
+        names = topic if isinstance(topic, list) else [topic]
+        assert all(n.lstrip("/") in {t.name.lstrip("/") for t in topics("screw_craft").values()} for n in names), role

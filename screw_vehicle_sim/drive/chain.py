@@ -19,7 +19,8 @@ from .encoder import EncoderState
 from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame,
                        motor_speeds_command, pwm_to_power, update_pid)
 from .motor import GearmotorParams, motor_constants, motor_torque_nm, reflected_inertia_kg_m2
-from .sabertooth import SabertoothParams, motor_packet, parse_packet, power_to_voltage, signed_power
+from .sabertooth import (SabertoothParams, clamp_power, motor_packet, parse_packet, power_to_voltage,
+                         signed_power)
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
 
@@ -89,6 +90,16 @@ def command_rpm(params: DriveParams, state: DriveState, rpm: float) -> int:
     if not motor_speeds_command(state.pid, ticks, state.encoder.ticks):
         state.power = 0  # setMotorSpeeds(0, 0)
     return ticks
+
+
+def direct_power(state: DriveState, power: int) -> None:
+    """The host drives the Sabertooth itself (packet serial, e.g. ``Sabertooth::motor``): the
+    firmware's PID is out of the loop and the driver holds ``power`` until the next packet, or
+    until an ``m`` command hands the motor back to the PID. (The driver's own serial timeout,
+    off by default, is not modelled.)"""
+    state.pid.moving = False
+    state.power = clamp_power(int(power))
+    state.rpm_setpoint = 0.0
 
 
 def _firmware_tick(params: DriveParams, state: DriveState) -> None:
