@@ -15,6 +15,7 @@ sim_node:
     ground_truth_rate_hz: 100.0
     clock_period_s: 0.001      # simulation time between /clock messages
     diagnostics_period_s: 1.0  # wall time between /diagnostics messages
+    log_period_s: 10.0         # wall time between progress lines (sim time, real-time factor, particles)
     record: true
     record_path: ""            # "" -> recordings/sim_<UTC time>.mcap
     mocap:

@@ -7,7 +7,8 @@ protocol) and by the ROS node (``ros.sim_node``):
   ``run.coupling_steps`` DEM steps (``craft.coupling``), with the moving window.
 - ``StandSimulation``: the craft held on a test stand, screws turning in air (no grains): each
   joint carries the screw's and the reflected rotor's inertia, driven by the same drive chain.
-  The lab's no-load check of encoders and PID; it runs thousands of times faster than real time.
+  The lab's no-load check of encoders and PID; the node runs it at about 7 times real time
+  (measured on 2 busy cores; its cost is mostly the publishing, /clock at 1 kHz).
 
 Per screw everything on this interface is in the *forward* sense (positive = the spin that
 drives the craft forward: the right screw, left-handed, turns the other way about its axis),

@@ -77,6 +77,7 @@ class SimNodeParams(Params):
     ground_truth_rate_hz: float = Field(100.0, gt=0.0, le=10000.0)
     clock_period_s: float = Field(1.0e-3, gt=0.0, le=1.0)  # simulation time between /clock messages
     diagnostics_period_s: float = Field(1.0, gt=0.0, le=60.0)  # wall time
+    log_period_s: float = Field(10.0, gt=0.0)  # wall time between progress lines
     record: bool = True
     record_path: str = ""  # "" = recordings/sim_<UTC time>.mcap
     mocap: MocapParams = Field(default_factory=MocapParams)
@@ -182,7 +183,7 @@ class SimNode(Node):
         self.params = validate(SimNodeParams, _nest(flat), root="sim_node")
         self.add_on_set_parameters_callback(self._on_set_parameters)
         p = self.params
-        self.run_config = None  # set by _build_simulation
+        self.run_config = getattr(simulation, "config", None)  # set by _build_simulation otherwise
         self.sim = simulation or self._build_simulation()
         self.topics = topics(p.tracker_name)
         self.camera = MocapCamera(p.mocap, self.sim.model.markers_m)
@@ -207,6 +208,7 @@ class SimNode(Node):
         self._wall0 = time.monotonic()
         self._sim0 = self.sim.time_s
         self._diag = (time.monotonic(), 0, self.sim.time_s)
+        self._last_log = time.monotonic()
         self._behind_warned = False
         # as fast as the executor allows; each callback steps for at most a few ms so commands get in
         self.create_timer(0.0 if not p.real_time else 0.005, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -325,6 +327,12 @@ class SimNode(Node):
                                           f"a real-time factor of {self._rtf():.3g}")
         if time.monotonic() - self._diag[0] >= p.diagnostics_period_s:
             self._publish_diagnostics()
+        if time.monotonic() - self._last_log >= p.log_period_s:
+            self._last_log = time.monotonic()
+            s = self.sim.sample()
+            self.get_logger().info(
+                f"t = {s.time_s:.3f} s | real-time factor {self._rtf():.3g} | {self.sim.n_particles} particles | "
+                f"x = {1e3 * s.position_m[0]:.1f} mm | screw rpm {s.screw_rpm[0]:.1f} / {s.screw_rpm[1]:.1f}")
 
     def step_once(self) -> CraftSample:
         """Apply the latest command, advance one simulation step, publish what is due."""

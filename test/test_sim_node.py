@@ -1,6 +1,6 @@
 """The ROS 2 node, launchless: real rclpy, in-process executors (ros_interfaces.md section 4.2).
 
-Most tests use the stand simulation (screws in air, thousands of times faster than the bed);
+Most tests use the stand simulation (screws in air, about 1000 times faster than the bed);
 one drives the craft on the coarse test bed. The MCAP tests read the node's recording back
 with rosbags and with the mcap reader; the crash tests run the node as a process.
 """
