@@ -10,6 +10,10 @@ GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, interl
 repeat, so that our figure is quoted as a ratio measured on the same machine at the same time.
 
 ``craft``: wall time per simulated second of a craft run (``bench_craft``).
+
+``analysis``: the lab's pipeline on a campaign the size of the paper's experiments (180
+trials of 15 s, markers at 120 Hz; synthetic recordings with a known velocity, written once
+into ``--work``): wall time, messages per second, and the worst velocity error.
 """
 from __future__ import annotations
 
@@ -204,6 +208,37 @@ def _bed_loader(n: int, work: str):
     return own_bed(n)
 
 
+def bench_analysis(args) -> None:
+    from .analysis.pipeline import analyze_recordings
+    from .analysis.synthetic import write_trial
+
+    work = Path(args.work_analysis)
+    work.mkdir(parents=True, exist_ok=True)
+    screws = {"P4": 0.040, "P6": 0.060, "P8": 0.080}
+    rpms = (30, 45, 60, 90, 105, 120)
+    plan = [(s, r, k) for s in screws for r in rpms for k in range(args.trials // (len(screws) * len(rpms)))]
+    files, truth = [], {}
+    t0 = time.perf_counter()
+    for s, r, k in plan:
+        f = work / f"{s}_{r}rpm_{k}_{args.duration:g}s.mcap"
+        v = 0.7 * screws[s] * r / 60.0
+        if not f.exists():
+            write_trial(f, args.duration, r, v, seed=hash((s, r, k)) % 2**31)
+        files.append(f)
+        truth[str(f)] = v
+    print(f"analysis: {len(files)} recordings of {args.duration:g} s ready in {time.perf_counter() - t0:.1f} s "
+          f"({sum(f.stat().st_size for f in files) / 1e6:.0f} MB)")
+    for workers in args.workers:
+        t0 = time.perf_counter()
+        rows, _ = analyze_recordings(files, work / f"out_{workers}", conditions={"gravity": "earth"},
+                                     workers=workers, with_paper=False)
+        wall = time.perf_counter() - t0
+        err = max(abs(r["velocity_m_s"] / truth[r["file"]] - 1.0) for r in rows)
+        n_msgs = len(files) * args.duration * (120 * 4 + 60)
+        print(f"analysis trials={len(rows)} workers={workers} wall_s={wall:.1f} goal_s=30 "
+              f"msgs_per_s={n_msgs / wall:.3g} worst_velocity_error={100 * err:.3f}%")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -225,8 +260,16 @@ def main(argv=None) -> int:
                    default=[(0.20, 0.20, 0.045), (0.24, 0.20, 0.045), (1.0, 0.20, 0.15)],
                    help="LxWxD [m] of paper-grain beds to extrapolate to (default: a moving-window bed, "
                         "the coarse bed's footprint, the lab bed)")
+    a = sub.add_parser("analysis", help="the analysis pipeline on 180 trials of 15 s (the paper's campaign)")
+    a.add_argument("--trials", type=int, default=180)
+    a.add_argument("--duration", type=float, default=15.0)
+    a.add_argument("--workers", type=int, nargs="+", default=[2, 1])
+    a.add_argument("--work-analysis", default="/tmp/screw_vehicle_sim_analysis_bench",
+                   help="where the synthetic recordings are written (kept for the next run)")
     args = ap.parse_args(argv)
-    if args.what == "dem":
+    if args.what == "analysis":
+        bench_analysis(args)
+    elif args.what == "dem":
         bench_dem(args)
     elif args.what == "craft":
         bench_craft(args)

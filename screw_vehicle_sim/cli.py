@@ -64,6 +64,47 @@ def _bench(args) -> int:
     return bench.main(args.rest)
 
 
+def _demo(args) -> int:
+    from .analysis.campaign import format_summary
+    from .demo import parse_profile, run_demo
+
+    node_params = {k: v for k, v in (("screw", args.screw), ("gravity", args.gravity),
+                                     ("run_config", args.config)) if v}
+    record, row, summary = run_demo(args.out, parse_profile(args.profile), args.duration, args.simulation,
+                                    node_params)
+    _print_trial(row)
+    print(format_summary(summary))
+    print(f"saved: {record} (the recording), {args.out}/analysis/ (tables and plots)")
+    return 0
+
+
+def _print_trial(r: dict) -> None:
+    state = (f"{1e3 * r['velocity_m_s']:.2f} mm/s (steady from {r['steady_start_s']:.2f} s), "
+             f"no-slip {1e3 * r['no_slip_velocity_m_s']:.2f} mm/s, travel ratio {r['travel_ratio']:.3f} "
+             f"(slip {r['slip']:.3f}), screws {r['screw_rpm']:.1f} rpm ({r['rpm_source']})"
+             if r["steady_reached"] else f"no steady state: {r['steady_note']}")
+    print(f"{r['file']}: {r['screw']} at {r['rpm_setpoint']:g} rpm, g = {r['gravity_m_s2']:g}: {state}")
+
+
+def _analyze(args) -> int:
+    from .analysis.campaign import format_summary
+    from .analysis.pipeline import analyze_recordings
+    from .runs import parse_gravity
+
+    conditions = {k: v for k, v in (("screw", args.screw), ("pitch_m", args.pitch_m),
+                                    ("gravity", parse_gravity(args.gravity) if args.gravity else None),
+                                    ("counts_per_rev", args.counts_per_rev), ("rpm_setpoint", args.rpm))
+                  if v is not None}
+    rows, summary = analyze_recordings(args.recordings, args.out, mapping=args.mapping, conditions=conditions,
+                                       workers=args.workers)
+    for r in rows:
+        _print_trial(r)
+    print(format_summary(summary))
+    print(f"saved: {args.out}/trials.csv, conditions.csv, summary.md, summary.json, velocity_vs_rpm.png, "
+          f"actual_vs_no_slip.png" + (", gravity_scaling.png" if summary["gravity_scaling"] else ""))
+    return 0
+
+
 def _recover_mcap(args) -> int:
     from .mcap_log import recover
 
@@ -96,6 +137,30 @@ def main(argv=None) -> int:
     r.add_argument("--cache-dir", help="where settled beds are kept")
     r.add_argument("--out", default="run_out", help="folder for run.npz, run.json, run.png (default: run_out)")
     r.set_defaults(func=_run)
+    d = sub.add_parser("demo", help="the whole chain: sim_node runs a scripted rpm profile and records MCAP, "
+                                    "the lab's analysis reads it (velocity, slip, plots)")
+    d.add_argument("--simulation", choices=["bed", "stand"], default="bed",
+                   help="bed: the craft on the coarse bed (default); stand: screws in air")
+    d.add_argument("--config", help="run config for the bed and craft (default: the node's, run_coarse)")
+    d.add_argument("--profile", default="0:60", help="START_S:RPM[,...] steps sent at 30 Hz (default 0:60)")
+    d.add_argument("--duration", type=float, default=2.5, help="simulated time [s] (default 2.5)")
+    d.add_argument("--screw", choices=["P4", "P6", "P8"])
+    d.add_argument("--gravity", help="earth, moon, ceres or m/s^2")
+    d.add_argument("--out", default="demo_out", help="folder for demo.mcap and analysis/ (default: demo_out)")
+    d.set_defaults(func=_demo)
+    a = sub.add_parser("analyze", help="the lab's analysis: recordings (MCAP files or rosbag2 folders) in; "
+                                       "velocity, slip, fits and scaling-law figures out")
+    a.add_argument("recordings", nargs="+", help="one trial per recording")
+    a.add_argument("--out", default="analysis_out", help="folder for the tables and plots (default: analysis_out)")
+    a.add_argument("--mapping", default="sim_node",
+                   help="topic mapping in config/topic_roles.yaml (sim_node, hardware_vrpn_mocap, ...)")
+    a.add_argument("--screw", help="screw design, for recordings that do not say (real craft)")
+    a.add_argument("--pitch-m", type=float, help="screw pitch [m], for a design that is not a preset")
+    a.add_argument("--gravity", help="earth, moon, ceres or m/s^2, for recordings that do not say")
+    a.add_argument("--counts-per-rev", type=float, help="encoder counts per screw revolution")
+    a.add_argument("--rpm", type=float, help="nominal rpm set-point, if the commands were not recorded")
+    a.add_argument("--workers", type=int, help="processes (default: one per core)")
+    a.set_defaults(func=_analyze)
     m = sub.add_parser("recover-mcap", help="rewrite the readable part of an MCAP file cut short (a killed "
                                             "recording) as a clean file with summary and statistics")
     m.add_argument("input", help="the damaged .mcap")

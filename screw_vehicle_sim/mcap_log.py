@@ -19,12 +19,15 @@ from __future__ import annotations
 
 import logging
 import struct
+from io import BytesIO
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 from mcap.writer import CompressionType, Writer
@@ -128,6 +131,89 @@ class McapRecorder:
         self.closed = True
 
 
+class RecordStream:
+    """The records of an MCAP file in file order, read sequentially so that a file cut short
+    yields everything before the break. After iterating, ``complete`` says whether the footer
+    was reached, ``error`` why reading stopped early ("" if it did not), and ``metadata``
+    holds the Metadata records met (name -> mapping)."""
+
+    def __init__(self, f):
+        self._f = f
+        self.complete = False
+        self.error = ""
+        self.metadata: dict[str, dict[str, str]] = {}
+
+    def __iter__(self):
+        try:
+            for record in StreamReader(self._f, skip_magic=False, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    yield from _chunk_records(record)
+                    continue
+                if type(record).__name__ == "Footer":
+                    self.complete = True
+                elif isinstance(record, Metadata):
+                    self.metadata[record.name] = dict(record.metadata)
+                yield record
+        except struct.error as err:
+            self.error = f"truncated record ({err})"
+        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
+            self.error = f"{type(err).__name__}: {err}"
+
+
+_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+
+
+def _chunk_records(chunk: Chunk):
+    """The records inside a chunk. Messages are cut out with ``struct`` (mcap's own record
+    parser costs about 30 us per message, which makes a 180-trial campaign take minutes);
+    schemas and channels go through mcap's readers."""
+    if chunk.compression == "zstd":
+        import zstandard
+
+        data = zstandard.decompress(chunk.data, chunk.uncompressed_size)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+
+        data = lz4.frame.decompress(chunk.data)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise McapError(f"chunk compression {chunk.compression!r} is not supported")
+    view = memoryview(data)
+    pos, end = 0, len(data)
+    while pos + 9 <= end:
+        opcode = data[pos]
+        (length,) = struct.unpack_from("<Q", data, pos + 1)
+        body = pos + 9
+        if body + length > end:
+            raise McapError("chunk record runs past the chunk's end")
+        if opcode == Opcode.MESSAGE:
+            channel_id, sequence, log_time, publish_time = _MESSAGE.unpack_from(data, body)
+            yield Message(channel_id=channel_id, sequence=sequence, log_time=log_time, publish_time=publish_time,
+                          data=bytes(view[body + 22:body + length]))
+        elif opcode == Opcode.SCHEMA:
+            yield Schema.read(ReadDataStream(BytesIO(data[body:body + length])))
+        elif opcode == Opcode.CHANNEL:
+            yield Channel.read(ReadDataStream(BytesIO(data[body:body + length])))
+        pos = body + length
+
+
+def iter_messages(stream: RecordStream, topics=None):
+    """(channel, schema, message) of every message of ``stream`` (on ``topics``, or all) in
+    file order, channels and schemas resolved as they appear."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    for record in stream:
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            channels[record.id] = record
+        elif isinstance(record, Message):
+            ch = channels.get(record.channel_id)
+            if ch is not None and (topics is None or ch.topic in topics):
+                yield ch, schemas.get(ch.schema_id), record
+
+
 @dataclass(frozen=True)
 class RecoveryReport:
     messages: int
@@ -144,48 +230,43 @@ def recover(src, dst) -> RecoveryReport:
     src, dst = Path(src), Path(dst)
     if dst.exists():
         raise ScrewSimError(f"{dst} exists already; recovery does not overwrite")
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
     new_schema: dict[int, int] = {}
     new_channel: dict[int, int] = {}
     n_msg = n_meta = 0
-    complete, error = False, ""
     with open(src, "rb") as f_in, open(dst, "wb") as f_out:
         writer = Writer(f_out, compression=CompressionType.ZSTD)
-        profile, library = Profile.ROS2, LIBRARY
+        stream = RecordStream(f_in)
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
         started = False
-        try:
-            for record in StreamReader(f_in, skip_magic=False).records:
-                if not started and type(record).__name__ == "Header":
-                    profile, library = record.profile, f"{record.library} (recovered by {LIBRARY})"
-                if not started:
-                    writer.start(profile=profile, library=library)
-                    started = True
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    ch = channels[record.channel_id]
-                    if ch.schema_id not in new_schema:
-                        s = schemas[ch.schema_id]
-                        new_schema[ch.schema_id] = writer.register_schema(s.name, s.encoding, s.data)
-                    if ch.id not in new_channel:
-                        new_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding,
-                                                                     new_schema[ch.schema_id], dict(ch.metadata))
-                    writer.add_message(new_channel[ch.id], record.log_time, record.data, record.publish_time,
-                                       record.sequence)
-                    n_msg += 1
-                elif isinstance(record, Metadata):
-                    writer.add_metadata(record.name, dict(record.metadata))
-                    n_meta += 1
-                elif type(record).__name__ == "Footer":
-                    complete = True
-        except (McapError, EOFError, ValueError, KeyError, OSError, struct.error) as err:
-            error = f"{type(err).__name__}: {err}"
+        for record in stream:
+            if not started:
+                header = type(record).__name__ == "Header"
+                writer.start(profile=record.profile if header else Profile.ROS2,
+                             library=f"{record.library} (recovered by {LIBRARY})" if header else LIBRARY)
+                started = True
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                ch = channels[record.channel_id]
+                if ch.schema_id not in new_schema:
+                    s = schemas[ch.schema_id]
+                    new_schema[ch.schema_id] = writer.register_schema(s.name, s.encoding, s.data)
+                if ch.id not in new_channel:
+                    new_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding,
+                                                                 new_schema[ch.schema_id], dict(ch.metadata))
+                writer.add_message(new_channel[ch.id], record.log_time, record.data, record.publish_time,
+                                   record.sequence)
+                n_msg += 1
+            elif isinstance(record, Metadata):
+                writer.add_metadata(record.name, dict(record.metadata))
+                n_meta += 1
         if not started:
-            writer.start(profile=profile, library=library)
+            writer.start(profile=Profile.ROS2, library=LIBRARY)
         writer.finish()
+    complete, error = stream.complete, stream.error
     if error:
         log.warning("%s: reading stopped at a damaged or missing end (%s); %d messages recovered into %s",
                     src, error, n_msg, dst)

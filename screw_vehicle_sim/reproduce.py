@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis.pipeline import load_paper_reference
 from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity
 from .analysis.steady import SteadyParams
 from .dem.params import GRAVITY_PRESETS_M_S2
@@ -121,17 +122,6 @@ def _steady_fields(npz: Path, row: dict, doc: dict) -> dict:
                           SteadyParams(**doc["config"]["run"]["steady"]))[1]
 
 
-def _paper():
-    import yaml
-
-    for base in [Path.cwd(), *Path.cwd().parents]:
-        for cand in (base / "shared" / "reference" / "paper_reference.yaml",
-                     base / ".." / "shared" / "reference" / "paper_reference.yaml"):
-            if cand.is_file():
-                return yaml.safe_load(cand.read_text())
-    return None
-
-
 def report(out: Path) -> str:
     import matplotlib
 
@@ -139,7 +129,7 @@ def report(out: Path) -> str:
     import matplotlib.pyplot as plt
 
     rows = _load_summaries(out)
-    paper = _paper()
+    paper = load_paper_reference()
     earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
     lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
              "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]

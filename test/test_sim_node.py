@@ -1,7 +1,8 @@
 """The ROS 2 node, launchless: real rclpy, in-process executors (ros_interfaces.md section 4.2).
 
-Most tests use the stand simulation (screws in air, about 1000 times faster than the bed);
-one drives the craft on the coarse test bed. The MCAP tests read the node's recording back
+All tests here use the stand simulation (screws in air, about 1000 times faster than the
+bed); the craft driving on the bed is recorded once (``conftest.bed_recording``) and checked
+in test_analysis.py. The MCAP tests read the node's recording back
 with rosbags and with the mcap reader; the crash tests run the node as a process.
 """
 import math
@@ -16,7 +17,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from scipy.spatial.transform import Rotation
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -346,46 +346,6 @@ def test_sigint_and_sigterm_shut_down_cleanly_with_a_complete_file(tmp_path, sig
     with open(path, "rb") as f:
         stats = make_reader(f).get_summary().statistics
     assert stats.message_count > 100
-
-
-def test_the_craft_on_the_bed_moves_forward_in_the_mocap_poses(ctx, tmp_path, coarse):
-    from screw_vehicle_sim.craft_sim import BedSimulation
-
-    cfg, materials, bed = coarse
-    h = Harness(ctx, tmp_path, simulation=BedSimulation(cfg, materials=materials, bed=bed, progress=False))
-    try:
-        h.run_until(0.45, command=(60.0, 60.0))
-        h.drain()
-        poses = h.got["mocap_pose"]
-        x = np.array([p.pose.position.x for p in poses])
-        markers = np.array([m.point.x for m in h.got["marker0"]])
-        print(f"\nmocap pose moved {1e3 * (x[-1] - x[0]):.1f} mm, marker 0 {1e3 * (markers[-1] - markers[0]):.1f} mm")
-        assert x[-1] - x[0] > 0.005  # forward, by more than 5 mm in 0.45 s
-        assert markers[-1] - markers[0] > 0.005
-        # the pose is the pivot (marker centroid) of the true pose, exposed latency_s before its stamp
-        odom = h.got["ground_truth"]
-        t_odom = np.array([_stamp_s(o) for o in odom])
-        pivot = h.node.camera.pivot
-        truth = np.array([_pos(o.pose.pose) + Rotation.from_quat(_xyzw(o.pose.pose)).apply(pivot) for o in odom])
-        t_pose = np.array([_stamp_s(p) for p in poses]) - h.node.params.mocap.latency_s
-        ok = (t_pose >= t_odom[0]) & (t_pose <= t_odom[-1])
-        expected = np.column_stack([np.interp(t_pose[ok], t_odom, truth[:, k]) for k in range(3)])
-        err = np.array([_pos(p.pose) for p in poses])[ok] - expected
-        print(f"mocap pose error: rms {1e3 * np.sqrt((err ** 2).mean()):.3f} mm (marker noise "
-              f"{1e3 * h.node.params.mocap.noise_std_m:.2f} mm per axis)")
-        assert np.abs(err).max() < 1e-3
-        diag = {kv.key: kv.value for kv in h.got["diagnostics"][-1].status[0].values} if h.got["diagnostics"] else {}
-        assert not diag or int(diag["particles"]) == bed.particles.n_bodies
-    finally:
-        h.close()
-
-
-def _pos(pose):
-    return np.array([pose.position.x, pose.position.y, pose.position.z])
-
-
-def _xyzw(pose):
-    return [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
 
 
 def test_invalid_parameters_are_refused_naming_the_field_and_the_range(ctx, tmp_path):

@@ -20,23 +20,27 @@ class LineFit:
     intercept: float
     r_squared: float
     n: int
+    slope_se: float = math.nan  # standard errors of the least-squares estimates (NaN under 3 points)
+    intercept_se: float = math.nan
 
     def __call__(self, x):
         return self.slope * np.asarray(x, float) + self.intercept
 
 
 def fit_line(x, y) -> LineFit:
-    """Least-squares line y = slope x + intercept, with R^2 (NaN for fewer than 2 points)."""
+    """Least-squares line y = slope x + intercept, with R^2 and the standard errors
+    (``scipy.stats.linregress``); NaN where there are too few points."""
+    from scipy.stats import linregress
+
     x, y = np.asarray(x, float), np.asarray(y, float)
     ok = np.isfinite(x) & np.isfinite(y)
     x, y = x[ok], y[ok]
-    if x.shape[0] < 2:
+    if x.shape[0] < 2 or np.ptp(x) == 0:
         return LineFit(math.nan, math.nan, math.nan, int(x.shape[0]))
-    slope, intercept = np.polyfit(x, y, 1)
-    resid = y - (slope * x + intercept)
-    ss = float(((y - y.mean()) ** 2).sum())
-    r2 = 1.0 - float((resid**2).sum()) / ss if ss > 0 else math.nan
-    return LineFit(float(slope), float(intercept), r2, int(x.shape[0]))
+    r = linregress(x, y)
+    se = x.shape[0] > 2
+    return LineFit(float(r.slope), float(r.intercept), float(r.rvalue**2), int(x.shape[0]),
+                   float(r.stderr) if se else math.nan, float(r.intercept_stderr) if se else math.nan)
 
 
 def gravity_ratio(g_m_s2: float, g_earth_m_s2: float = 9.81) -> float:

@@ -1,0 +1,231 @@
+"""A campaign: many trials across screw, rpm and gravity, summarised as the paper does.
+
+- Conditions: trials grouped by (screw, gravity, nominal rpm); mean and standard error of the
+  mean (SEM, NaN for a single trial) of velocity, travel ratio and power.
+- Earth fits per screw (paper Figs. 3-5): velocity vs rpm and actual vs no-slip velocity, with
+  slope, intercept, R^2 and their standard errors, over all trials of the screw.
+- Gravity scaling (Fig. 7): for each reduced-gravity condition (q = g / 9.81 at rpm w'), the
+  prediction from the same screw on Earth at w' / sqrt(q): V' = sqrt(q) V from the Earth
+  velocity fit, P' = q^1.5 P interpolated between Earth conditions; percent of prediction.
+- Output (``write_outputs``): trials.csv (one row per trial, every derived figure),
+  conditions.csv, summary.json, summary.md, velocity_vs_rpm.png, actual_vs_no_slip.png,
+  gravity_scaling.png, the paper's figures beside ours where ``paper_reference.yaml`` is found.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from ..dem.params import GRAVITY_PRESETS_M_S2
+from .scaling import LineFit, fit_line, predicted_power_w, predicted_velocity
+
+EARTH = GRAVITY_PRESETS_M_S2["earth"]
+
+
+def _mean_sem(values) -> tuple[float, float]:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return math.nan, math.nan
+    return float(v.mean()), float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else math.nan
+
+
+def gravity_name(g: float) -> str:
+    for name, value in GRAVITY_PRESETS_M_S2.items():
+        if abs(g - value) < 1e-6:
+            return name
+    return f"{g:g}"
+
+
+def conditions(rows: list[dict]) -> list[dict]:
+    """One row per (screw, gravity, nominal rpm) with means and SEMs."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[(r["screw"], round(r["gravity_m_s2"], 6), round(r["rpm_setpoint"], 3))].append(r)
+    out = []
+    for (screw, g, rpm), rs in sorted(groups.items()):
+        c = dict(screw=screw, gravity_m_s2=g, gravity=gravity_name(g), rpm_setpoint=rpm, trials=len(rs),
+                 steady_trials=sum(bool(r["steady_reached"]) for r in rs))
+        for key in ("velocity_m_s", "no_slip_velocity_m_s", "travel_ratio", "power_w", "screw_rpm"):
+            c[key], c[key.replace("_m_s", "") + "_sem" + ("_m_s" if key.endswith("_m_s") else "")] = \
+                _mean_sem(r[key] for r in rs)
+        out.append(c)
+    return out
+
+
+def _fit_dict(f: LineFit) -> dict:
+    return dict(slope=f.slope, intercept=f.intercept, r_squared=f.r_squared, slope_se=f.slope_se,
+                intercept_se=f.intercept_se, n=f.n)
+
+
+def earth_fits(rows: list[dict]) -> dict[str, dict]:
+    """Per screw, over its Earth trials: velocity [m/s] vs rpm, and velocity vs no-slip velocity."""
+    out = {}
+    for screw in sorted({r["screw"] for r in rows}):
+        rs = [r for r in rows if r["screw"] == screw and abs(r["gravity_m_s2"] - EARTH) < 1e-6 and r["steady_reached"]]
+        if not rs:
+            continue
+        v = [r["velocity_m_s"] for r in rs]
+        out[screw] = dict(velocity_vs_rpm=_fit_dict(fit_line([r["rpm_setpoint"] for r in rs], v)),
+                          velocity_vs_no_slip=_fit_dict(fit_line([r["no_slip_velocity_m_s"] for r in rs], v)))
+    return out
+
+
+def gravity_scaling(cond: list[dict], fits: dict[str, dict]) -> list[dict]:
+    """Percent of the scaling-law prediction for every reduced-gravity condition."""
+    out = []
+    for c in cond:
+        q = c["gravity_m_s2"] / EARTH
+        if q >= 1.0 - 1e-9 or c["screw"] not in fits:
+            continue
+        f = fits[c["screw"]]["velocity_vs_rpm"]
+        v_pred = predicted_velocity(LineFit(f["slope"], f["intercept"], f["r_squared"], f["n"]), c["rpm_setpoint"], q)
+        earth = [e for e in cond if e["screw"] == c["screw"] and abs(e["gravity_m_s2"] - EARTH) < 1e-6]
+        p_pred = predicted_power_w([e["rpm_setpoint"] for e in earth], [e["power_w"] for e in earth],
+                                   c["rpm_setpoint"], q)
+        out.append(dict(screw=c["screw"], gravity=c["gravity"], q=q, rpm=c["rpm_setpoint"],
+                        earth_rpm=c["rpm_setpoint"] / math.sqrt(q),
+                        velocity_m_s=c["velocity_m_s"], predicted_velocity_m_s=v_pred,
+                        velocity_percent=100.0 * c["velocity_m_s"] / v_pred if v_pred else math.nan,
+                        power_w=c["power_w"], predicted_power_w=p_pred,
+                        power_percent=100.0 * c["power_w"] / p_pred if p_pred else math.nan))
+    return out
+
+
+def summarise(rows: list[dict]) -> dict:
+    cond = conditions(rows)
+    fits = earth_fits(rows)
+    return dict(trials=len(rows), conditions=cond, earth_fits=fits, gravity_scaling=gravity_scaling(cond, fits))
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+
+
+def read_trials_csv(path) -> list[dict]:
+    """trials.csv back into rows (numbers as floats, booleans as bool)."""
+    def value(v: str):
+        if v in ("True", "False"):
+            return v == "True"
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+    with open(path, newline="") as f:
+        return [{k: value(v) for k, v in r.items()} for r in csv.DictReader(f)]
+
+
+def format_summary(summary: dict) -> str:
+    lines = [f"{summary['trials']} trials in {len(summary['conditions'])} conditions", "",
+             "| screw | gravity | rpm | trials | velocity [mm/s] | SEM | travel ratio | power [W] |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in summary["conditions"]:
+        lines.append(f"| {c['screw']} | {c['gravity']} | {c['rpm_setpoint']:g} | {c['trials']} | "
+                     f"{1e3 * c['velocity_m_s']:.2f} | {1e3 * c['velocity_sem_m_s']:.2f} | "
+                     f"{c['travel_ratio']:.3f} | {c['power_w']:.3g} |")
+    if summary["earth_fits"]:
+        lines += ["", "| screw | slope [(mm/s)/rpm] | SE | intercept [mm/s] | R^2 | actual / no-slip slope | SE |",
+                  "|---|---|---|---|---|---|---|"]
+        for screw, f in summary["earth_fits"].items():
+            a, b = f["velocity_vs_rpm"], f["velocity_vs_no_slip"]
+            lines.append(f"| {screw} | {1e3 * a['slope']:.3f} | {1e3 * a['slope_se']:.3f} | {1e3 * a['intercept']:.2f} "
+                         f"| {a['r_squared']:.4f} | {b['slope']:.3f} | {b['slope_se']:.3f} |")
+    if summary["gravity_scaling"]:
+        lines += ["", "| screw | gravity | rpm | velocity % of prediction | power % of prediction |", "|---|---|---|---|---|"]
+        for s in summary["gravity_scaling"]:
+            lines.append(f"| {s['screw']} | {s['gravity']} | {s['rpm']:g} | {s['velocity_percent']:.1f} | "
+                         f"{s['power_percent']:.1f} |")
+    return "\n".join(lines)
+
+
+def write_outputs(rows: list[dict], out, paper: dict | None = None) -> dict:
+    """Tables, summary and plots into ``out`` (module doc); returns the summary."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summarise(rows)
+    _write_csv(out / "trials.csv", rows)
+    _write_csv(out / "conditions.csv", summary["conditions"])
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "summary.md").write_text(format_summary(summary) + "\n")
+    plot_campaign(rows, summary, out, paper)
+    return summary
+
+
+def plot_campaign(rows: list[dict], summary: dict, out: Path, paper: dict | None = None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    earth = [c for c in summary["conditions"] if abs(c["gravity_m_s2"] - EARTH) < 1e-6]
+    screws = sorted({c["screw"] for c in earth})
+    exp = (paper or {}).get("earth_results", {}).get("experiment_velocity_slope_mm_s_per_rpm", {})
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for k, screw in enumerate(screws):
+        cs = [c for c in earth if c["screw"] == screw]
+        rpm = np.array([c["rpm_setpoint"] for c in cs])
+        ax.errorbar(rpm, [1e3 * c["velocity_m_s"] for c in cs], yerr=[1e3 * np.nan_to_num(c["velocity_sem_m_s"])
+                    for c in cs], fmt="o", color=f"C{k}", label=f"{screw}")
+        f = summary["earth_fits"].get(screw, {}).get("velocity_vs_rpm")
+        if f and math.isfinite(f["slope"]):
+            x = np.linspace(0, rpm.max() * 1.05, 2)
+            ax.plot(x, 1e3 * (f["slope"] * x + f["intercept"]), color=f"C{k}",
+                    label=f"{screw} fit {1e3 * f['slope']:.3f} (mm/s)/rpm, R^2 {f['r_squared']:.4f}")
+        if screw in exp:
+            x = np.linspace(0, 125, 2)
+            ax.plot(x, exp[screw] * x, ls=":", color=f"C{k}", label=f"{screw} paper experiment {exp[screw]:.3f}")
+    ax.set_xlabel("screw speed [rpm]")
+    ax.set_ylabel("craft velocity [mm/s]")
+    ax.set_title("velocity vs rpm (Earth)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 5))
+    top = 0.0
+    for k, screw in enumerate(screws):
+        rs = [r for r in rows if r["screw"] == screw and abs(r["gravity_m_s2"] - EARTH) < 1e-6 and r["steady_reached"]]
+        x = np.array([1e3 * r["no_slip_velocity_m_s"] for r in rs])
+        ax.plot(x, [1e3 * r["velocity_m_s"] for r in rs], "o", color=f"C{k}", label=screw)
+        top = max(top, x.max(initial=0.0))
+        f = summary["earth_fits"].get(screw, {}).get("velocity_vs_no_slip")
+        if f and math.isfinite(f["slope"]):
+            xs = np.linspace(0, top, 2)
+            ax.plot(xs, f["slope"] * xs + 1e3 * f["intercept"], color=f"C{k}", label=f"{screw} slope {f['slope']:.3f}")
+    xs = np.linspace(0, max(top, 1.0), 2)
+    ax.plot(xs, xs, "k--", label="no slip")
+    slope_exp = (paper or {}).get("earth_results", {}).get("experiment_slip_slope_all")
+    if slope_exp:
+        ax.plot(xs, slope_exp * xs, "k:", label=f"paper experiment {slope_exp:.3f}")
+    ax.set_xlabel("no-slip velocity [mm/s]")
+    ax.set_ylabel("craft velocity [mm/s]")
+    ax.set_title("actual vs no-slip velocity (Earth)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "actual_vs_no_slip.png", dpi=110)
+    plt.close(fig)
+
+    gs = summary["gravity_scaling"]
+    if gs:
+        fig, ax = plt.subplots(figsize=(6, 4))
+        labels = [f"{s['screw']} {s['gravity']} {s['rpm']:g}" for s in gs]
+        x = np.arange(len(gs))
+        ax.bar(x - 0.2, [s["velocity_percent"] for s in gs], 0.4, label="velocity")
+        ax.bar(x + 0.2, [s["power_percent"] for s in gs], 0.4, label="power")
+        ax.axhline(100.0, color="k", lw=0.8)
+        ax.set_xticks(x, labels, rotation=30, fontsize=8)
+        ax.set_ylabel("% of scaling-law prediction")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "gravity_scaling.png", dpi=110)
+        plt.close(fig)

@@ -1,0 +1,84 @@
+"""The whole chain in one command (the README's main job): ``screw-vehicle-sim demo``.
+
+1. ``sim_node`` runs the craft (on the coarse bed by default) and records MCAP.
+2. A host node, following ``/clock`` (``use_sim_time``), plays a scripted rpm profile on
+   ``screw_vehicle/cmd_rpm`` at the host's 30 Hz, as the lab's PC drives the craft.
+3. When the profile ends, the recording is closed and analysed by the lab's pipeline
+   (``analysis.pipeline``): velocity, slip, plots.
+
+Both nodes share one executor in this process; the node's own rclpy interface is the only
+thing the host uses, so the host could equally be the lab's controller against the hardware.
+"""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def parse_profile(text: str) -> list[tuple[float, float]]:
+    """``"0:60"`` or ``"0:30,1.5:60"``: (start time [s], rpm) steps, in order."""
+    steps = []
+    for part in text.split(","):
+        try:
+            t, rpm = part.split(":")
+            steps.append((float(t), float(rpm)))
+        except ValueError:
+            raise SystemExit(f"profile {text!r}: expected START_S:RPM[,START_S:RPM...], e.g. 0:30,1.5:60") from None
+    if [t for t, _ in steps] != sorted(t for t, _ in steps) or steps[0][0] < 0:
+        raise SystemExit(f"profile {text!r}: start times must be >= 0 and increasing")
+    return steps
+
+
+def run_demo(out, profile: list[tuple[float, float]], duration_s: float, simulation: str = "bed",
+             node_params: dict | None = None, prepared=None, analyze: bool = True) -> tuple[Path, dict, dict]:
+    """Run the node with the scripted host; returns (recording path, trial row, summary).
+    ``prepared``: a ``craft_sim.CraftSimulation`` to run instead of building one from the
+    parameters (tests pass a small bed); ``analyze=False`` stops after recording."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from .analysis.pipeline import analyze_recordings
+    from .sim_node import SimNode
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = out / "demo.mcap"
+    if record.exists():
+        record.unlink()
+    params = {"simulation": simulation, "duration_s": float(duration_s), "record_path": str(record),
+              **(node_params or {})}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = SimNode(prepared, context=context,
+                       parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        host = rclpy.create_node("demo_host", context=context,
+                                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+        pub = host.create_publisher(Float64MultiArray, "screw_vehicle/cmd_rpm", 10)
+
+        def send():
+            t = host.get_clock().now().nanoseconds * 1e-9
+            rpm = [r for start, r in profile if start <= t + 1e-9]
+            if rpm:
+                pub.publish(Float64MultiArray(data=[rpm[-1], rpm[-1]]))
+
+        host.create_timer(1.0 / 30.0, send)  # on sim time: follows /clock
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.add_node(host)
+        while rclpy.ok(context=context) and not node.done:
+            executor.spin_once(timeout_sec=0.05)
+        node.close()
+        executor.shutdown()
+        host.destroy_node()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    if not analyze:
+        return record, {}, {}
+    rows, summary = analyze_recordings([record], out / "analysis", workers=1)
+    return record, rows[0], summary

@@ -1,0 +1,236 @@
+"""The lab's analysis pipeline: on the node's recordings (against ground truth), on synthetic
+campaigns with known answers, and on bad input."""
+import math
+import shutil
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from screw_vehicle_sim.analysis.campaign import conditions, earth_fits, gravity_scaling, summarise, write_outputs
+from screw_vehicle_sim.analysis.recording import (RecordingError, decode_point_stamped, decode_pose_stamped,
+                                                  read_recording, topic_roles)
+from screw_vehicle_sim.analysis.trajectory import rigid_track
+from screw_vehicle_sim.analysis.trial import analyze_trial, conditions_from_recording
+
+EARTH = 9.81
+
+
+# ------------------------------------------------------------------ on the node's recordings
+
+@pytest.fixture(scope="module")
+def trial(bed_recording):
+    rec = read_recording(bed_recording)
+    return rec, analyze_trial(rec, conditions_from_recording(rec))
+
+
+def test_velocity_from_noisy_dropout_markers_matches_ground_truth_within_1_percent(trial):
+    rec, row = trial
+    seen = np.isfinite(rec.markers.values[:, :, 0])
+    print(f"\n{row['frames']} frames, {row['bridged_frames']} bridged ({1 - seen.mean():.3f} of markers lost); "
+          f"steady {row['steady_start_s']:.2f}-{row['steady_end_s']:.2f} s: {1e3 * row['velocity_m_s']:.3f} mm/s "
+          f"vs ground truth {1e3 * row['truth_velocity_m_s']:.3f} mm/s; travel ratio {row['travel_ratio']:.4f} "
+          f"vs {row['truth_travel_ratio']:.4f}; screws {row['screw_rpm']:.2f} rpm")
+    assert row["bridged_frames"] > 0.05 * row["frames"]  # dropouts were there to bridge
+    assert row["steady_reached"]
+    assert row["velocity_m_s"] == pytest.approx(row["truth_velocity_m_s"], rel=0.01)
+    assert row["slip"] == pytest.approx(1.0 - row["truth_travel_ratio"], rel=0.01)
+    assert row["rpm_source"] == "encoders" and row["screw_rpm"] == pytest.approx(60.0, rel=0.02)
+    assert math.isfinite(row["power_w"]) and row["power_w"] > 0
+
+
+def test_the_steady_window_excludes_the_start_up(trial):
+    rec, row = trial
+    gt = rec.ground_truth
+    v = gt.values[:, 3]
+    # the start-up: until the true forward speed first comes within 10 % of its steady value
+    settled = gt.t_s[np.argmax(np.abs(v - row["truth_velocity_m_s"]) < 0.1 * row["truth_velocity_m_s"])]
+    assert row["steady_start_s"] >= settled
+    assert row["steady_end_s"] == pytest.approx(gt.t_s[-1], abs=0.05)
+
+
+def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(trial, coarse):
+    """The node's camera: pose = the markers' centroid of the true pose, exposed latency_s
+    before its stamp; marker noise 0.2 mm per axis."""
+    from screw_vehicle_sim.analysis.recording import _rotation
+    from screw_vehicle_sim.craft.assembly import build_craft
+    from screw_vehicle_sim.dem.params import material_table
+
+    rec, _ = trial
+    cfg, materials, _ = coarse
+    pivot = build_craft(cfg.craft, material_table(materials)).markers_m.mean(axis=0)
+    gt = rec.ground_truth
+    true_pivot = np.array([v[:3] + _rotation(*v[6:10]) @ pivot for v in gt.values])
+    t = rec.pose.t_s - 5e-3
+    ok = (t >= gt.t_s[0]) & (t <= gt.t_s[-1])
+    expected = np.column_stack([np.interp(t[ok], gt.t_s, true_pivot[:, k]) for k in range(3)])
+    err = rec.pose.values[ok, :3] - expected
+    print(f"\nmocap pose error: rms {1e3 * np.sqrt((err ** 2).mean()):.3f} mm over {ok.sum()} poses")
+    assert np.abs(err).max() < 1e-3
+    x = rec.pose.values[:, 0]
+    assert x[-1] - x[0] > 0.05  # 2 s at about 60 mm/s
+    m0 = rec.markers.values[:, 0, 0]
+    m0 = m0[np.isfinite(m0)]
+    assert m0[-1] - m0[0] == pytest.approx(x[-1] - x[0], abs=0.005)
+
+
+# ------------------------------------------------------------------ trajectory and decoding
+
+def test_rigid_track_recovers_a_moving_turning_body_through_dropouts():
+    rng = np.random.default_rng(4)
+    template = np.array([(0.040, 0.000, 0.068), (-0.035, 0.030, 0.068), (-0.025, -0.030, 0.068)])
+    template = template - template.mean(axis=0)
+    t = np.arange(0, 3, 1 / 120)
+    yaw = 0.3 * t
+    rot = Rotation.from_euler("z", yaw[:, None])
+    pivot = np.column_stack([0.05 * t, 0.01 * np.sin(t), np.full_like(t, 0.1)])
+    markers = np.stack([rot.apply(template[k]) + pivot for k in range(3)], axis=1)
+    markers += rng.normal(0, 2e-4, markers.shape)
+    lost = rng.random(markers.shape[:2]) < 0.15
+    lost[200:210] = True  # a 10-frame blackout
+    markers[lost] = np.nan
+    track = rigid_track(t, markers)
+    err = np.linalg.norm(track.pivot_m - pivot, axis=1)
+    assert np.sqrt((err[~track.bridged] ** 2).mean()) < 2.5e-4  # full frames: about the noise / sqrt(3)
+    assert err.max() < 2e-3  # bridged frames, blackout included
+    yaw_est = Rotation.from_quat(track.orientation[:, [1, 2, 3, 0]]).as_euler("zyx")[:, 0]
+    ref = yaw_est[~track.bridged][0] - yaw[~track.bridged][0]  # orientation relative to the template's frame
+    assert np.abs(np.unwrap(yaw_est - yaw - ref)).max() < 0.02
+
+
+@pytest.mark.parametrize("frame_id", ["", "w", "world", "mocap_frame_long"])
+def test_fast_cdr_decoders_agree_with_rclpy(frame_id):
+    pytest.importorskip("rclpy")
+    from geometry_msgs.msg import PointStamped, PoseStamped
+    from rclpy.serialization import serialize_message
+
+    p = PointStamped()
+    p.header.stamp.sec, p.header.stamp.nanosec, p.header.frame_id = 12, 345_000_000, frame_id
+    p.point.x, p.point.y, p.point.z = 1.5, -2.25, 3.125
+    assert decode_point_stamped(serialize_message(p)) == (12.345, (1.5, -2.25, 3.125))
+    q = PoseStamped()
+    q.header.stamp.sec, q.header.frame_id = 7, frame_id
+    q.pose.position.x, q.pose.orientation.w, q.pose.orientation.z = 0.5, 0.8, 0.6
+    t, v = decode_pose_stamped(serialize_message(q))
+    assert t == 7.0 and v == (0.5, 0.0, 0.0, 0.8, 0.0, 0.0, 0.6)
+
+
+# ------------------------------------------------------------------ synthetic campaigns
+
+def _row(screw, g, rpm, v, power=math.nan, pitch=0.06):
+    return dict(screw=screw, gravity_m_s2=g, rpm_setpoint=rpm, screw_rpm=rpm, steady_reached=True, velocity_m_s=v,
+                no_slip_velocity_m_s=pitch * rpm / 60.0, travel_ratio=v / (pitch * rpm / 60.0), power_w=power)
+
+
+def test_fits_recover_known_slopes_r2_and_standard_errors():
+    rpm = np.repeat([30.0, 60.0, 90.0, 120.0], 3)
+    wiggle = np.tile([-1e-3, 0.0, 1e-3], 4) * np.array([1, 1, 1, -1, -1, -1, 1, 1, 1, -1, -1, -1])
+    v = 0.656e-3 * rpm + 0.002 + wiggle
+    rows = [_row("P6", EARTH, r, x) for r, x in zip(rpm, v)]
+    f = earth_fits(rows)["P6"]["velocity_vs_rpm"]
+    # the textbook least-squares estimates, computed independently
+    X = np.column_stack([rpm, np.ones_like(rpm)])
+    beta, res, *_ = np.linalg.lstsq(X, v, rcond=None)
+    s2 = res[0] / (len(v) - 2)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    r2 = 1 - res[0] / ((v - v.mean()) ** 2).sum()
+    assert (f["slope"], f["intercept"]) == pytest.approx(tuple(beta), rel=1e-12)
+    assert (f["slope_se"], f["intercept_se"]) == pytest.approx((math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])), rel=1e-9)
+    assert f["r_squared"] == pytest.approx(r2, rel=1e-12)
+    exact = earth_fits([_row("P8", EARTH, r, 0.855e-3 * r) for r in (30, 60, 90, 120)])["P8"]
+    assert exact["velocity_vs_rpm"]["slope"] == pytest.approx(0.855e-3) and exact["velocity_vs_rpm"]["r_squared"] == 1.0
+    assert exact["velocity_vs_no_slip"]["slope"] == pytest.approx(0.855e-3 * 60 / 0.06)
+    c = {x["rpm_setpoint"]: x for x in conditions(rows)}[60.0]
+    vs = v[rpm == 60.0]
+    assert c["trials"] == 3 and c["velocity_m_s"] == pytest.approx(vs.mean())
+    assert c["velocity_sem_m_s"] == pytest.approx(vs.std(ddof=1) / math.sqrt(3))
+
+
+def test_an_exactly_scaled_campaign_is_100_percent_of_the_scaling_laws():
+    k, c = 0.7e-3, 0.02  # V = k rpm, P = c rpm on Earth
+    rows = [_row("P6", EARTH, r, k * r, c * r) for r in (30, 60, 90, 120)]
+    for g, rpms in ((1.62, (12, 30, 45)), (0.27, (5, 12, 20))):
+        q = g / EARTH
+        for r in rpms:
+            re = r / math.sqrt(q)  # the Earth-equivalent rpm
+            rows.append(_row("P6", g, r, math.sqrt(q) * k * re, q**1.5 * c * re))
+    scaling = gravity_scaling(conditions(rows), earth_fits(rows))
+    assert len(scaling) == 6
+    for s in scaling:
+        assert s["velocity_percent"] == pytest.approx(100.0, rel=1e-9)
+        if 30 <= s["earth_rpm"] <= 120:  # power is interpolated, not extrapolated
+            assert s["power_percent"] == pytest.approx(100.0, rel=1e-9)
+        else:
+            assert math.isnan(s["power_percent"])
+
+
+def test_outputs_are_written(tmp_path):
+    rows = [_row(s, EARTH, r, p * r / 60 * 0.7) for s, p in (("P4", 0.04), ("P8", 0.08)) for r in (45, 90)]
+    summary = write_outputs(rows, tmp_path)
+    for name in ("trials.csv", "conditions.csv", "summary.json", "summary.md", "velocity_vs_rpm.png",
+                 "actual_vs_no_slip.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert summarise(rows)["trials"] == summary["trials"] == 4
+
+
+# ------------------------------------------------------------------ bad input
+
+def test_an_unknown_mapping_names_the_known_ones():
+    with pytest.raises(RecordingError, match="hardware_vrpn_mocap"):
+        topic_roles("optitrack_v9")
+
+
+def test_a_recording_without_marker_or_pose_topics_says_what_it_has(bed_recording):
+    rec = read_recording(bed_recording, {"encoders": "/screw_vehicle/encoders", "markers": ["/no/such/marker"]})
+    with pytest.raises(RecordingError, match=r"no marker or rigid-body pose.*/screw_vehicle/encoders"):
+        analyze_trial(rec, conditions_from_recording(rec))
+
+
+def test_a_short_recording_reports_no_steady_window(bed_recording, tmp_path):
+    rec = read_recording(bed_recording)
+    keep = rec.markers.t_s < 0.4
+    rec.markers.t_s, rec.markers.values = rec.markers.t_s[keep], rec.markers.values[keep]
+    row = analyze_trial(rec, conditions_from_recording(rec))
+    assert not row["steady_reached"] and "steady" in row["steady_note"] and math.isnan(row["velocity_m_s"])
+
+
+def test_a_truncated_recording_warns_and_gives_the_readable_part(bed_recording, tmp_path, caplog):
+    data = bed_recording.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(0.7 * len(data))])
+    rec = read_recording(cut)
+    assert rec.truncated and any("ends early" in w for w in rec.warnings)
+    assert "ends early" in caplog.text
+    full = read_recording(bed_recording)
+    assert 0.3 * len(full.markers) < len(rec.markers) < len(full.markers)
+    row = analyze_trial(rec, conditions_from_recording(rec))
+    assert row["truncated"] and row["frames"] == len(rec.markers)
+    shutil.rmtree(tmp_path, ignore_errors=True)
+
+
+def test_time_jumps_and_extra_topics_are_tolerated_and_reported(tmp_path):
+    from rosbags.typesys import Stores, get_typestore
+
+    from screw_vehicle_sim.mcap_log import McapRecorder, offered_qos_yaml
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    T = ts.types
+    rec = McapRecorder(tmp_path / "jumpy.mcap")
+    qos = offered_qos_yaml("reliable", "volatile", 10)
+    rec.add_channel("/vrpn_mocap/screw_craft/pose", "geometry_msgs/msg/PoseStamped", qos)
+    rec.add_channel("/tf_unrelated", "std_msgs/msg/String", qos)
+    stamps = list(np.arange(0.0, 1.0, 0.01)) + [0.5] + list(np.arange(2.0, 3.0, 0.01))  # a repeat, then a 1 s gap
+    for k, t in enumerate(stamps):
+        h = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=int(round(t % 1 * 1e9))),
+                                     frame_id="world")
+        pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.05 * t, y=0.0, z=0.1),
+                                           orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+        msg = T["geometry_msgs/msg/PoseStamped"](header=h, pose=pose)
+        rec.write("/vrpn_mocap/screw_craft/pose", ts.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"), k)
+        rec.write("/tf_unrelated", ts.serialize_cdr(T["std_msgs/msg/String"](data="x"), "std_msgs/msg/String"), k)
+    rec.close()
+    r = read_recording(tmp_path / "jumpy.mcap", "hardware_vrpn_mocap")
+    assert len(r.pose) == len(stamps) - 1 and np.all(np.diff(r.pose.t_s) > 0)  # sorted, repeat dropped
+    assert any("backwards" in w for w in r.warnings) and any("gaps longer" in w for w in r.warnings)
+    assert "/tf_unrelated" in r.topics and r.markers is None
+    np.testing.assert_allclose(r.pose.values[:, 0], 0.05 * r.pose.t_s, atol=1e-12)
