@@ -32,6 +32,8 @@ run:
   duration_s: 2.5             # the paper's simulated duration (2.5-3 s)
   gravity: earth
   coupling_steps: 10          # coupling interval 1.65e-4 s; halving it changes the velocity < 2 % (test)
+  steady:
+    tolerance: 0.2            # 8 mm grains: the velocity swings +-15 % even over half-turn windows
   moving_window:
     enabled: true
     ahead_m: 0.04             # five grains of undisturbed bed ahead of the screw tips

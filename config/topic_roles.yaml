@@ -11,6 +11,7 @@ sim_node:
   markers: [/screw_craft/marker0/pose, /screw_craft/marker1/pose, /screw_craft/marker2/pose]
   ground_truth: /sim/ground_truth/odom
   screw_power: /sim/screw_power
+  screw_joints: /sim/screw_joints
 hardware_vrpn_mocap:          # Arduino serial bridge + vrpn_mocap (no raw markers over VRPN)
   rpm_command: /screw_vehicle/cmd_rpm
   encoders: /screw_vehicle/encoders

@@ -95,8 +95,14 @@ def _analyze(args) -> int:
                                     ("gravity", parse_gravity(args.gravity) if args.gravity else None),
                                     ("counts_per_rev", args.counts_per_rev), ("rpm_setpoint", args.rpm))
                   if v is not None}
+    from .analysis.steady import SteadyParams
+    from .config import validate
+
+    given = {k: v for k, v in (("tolerance", args.steady_tolerance), ("min_duration_s", args.steady_min_duration))
+             if v is not None}
+    steady = validate(SteadyParams, given, root="steady") if given else None  # None: the recording's own
     rows, summary = analyze_recordings(args.recordings, args.out, mapping=args.mapping, conditions=conditions,
-                                       workers=args.workers)
+                                       steady=steady, workers=args.workers)
     for r in rows:
         _print_trial(r)
     print(format_summary(summary))
@@ -159,6 +165,9 @@ def main(argv=None) -> int:
     a.add_argument("--gravity", help="earth, moon, ceres or m/s^2, for recordings that do not say")
     a.add_argument("--counts-per-rev", type=float, help="encoder counts per screw revolution")
     a.add_argument("--rpm", type=float, help="nominal rpm set-point, if the commands were not recorded")
+    a.add_argument("--steady-tolerance", type=float,
+                   help="steady band around the final velocity (default: the recording's run config, else 0.10)")
+    a.add_argument("--steady-min-duration", type=float, help="shortest steady window [s] (default 0.5)")
     a.add_argument("--workers", type=int, help="processes (default: one per core)")
     a.set_defaults(func=_analyze)
     m = sub.add_parser("recover-mcap", help="rewrite the readable part of an MCAP file cut short (a killed "

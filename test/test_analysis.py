@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 from screw_vehicle_sim.analysis.campaign import conditions, earth_fits, gravity_scaling, summarise, write_outputs
 from screw_vehicle_sim.analysis.recording import (RecordingError, decode_point_stamped, decode_pose_stamped,
                                                   read_recording, topic_roles)
+from screw_vehicle_sim.analysis.steady import SteadyParams
 from screw_vehicle_sim.analysis.trajectory import rigid_track
 from screw_vehicle_sim.analysis.trial import analyze_trial, conditions_from_recording
 
@@ -18,10 +19,16 @@ EARTH = 9.81
 
 # ------------------------------------------------------------------ on the node's recordings
 
+# The coarse bed's 8 mm grains make the craft's velocity swing by +-15 % even over half-turn
+# windows (a slow stick-slip of the whole craft), so on it the steady band is 20 %, not the
+# default 10 % that suits the lab's 2 mm beads.
+COARSE_STEADY = SteadyParams(tolerance=0.2)
+
+
 @pytest.fixture(scope="module")
 def trial(bed_recording):
     rec = read_recording(bed_recording)
-    return rec, analyze_trial(rec, conditions_from_recording(rec))
+    return rec, analyze_trial(rec, conditions_from_recording(rec), COARSE_STEADY)
 
 
 def test_velocity_from_noisy_dropout_markers_matches_ground_truth_within_1_percent(trial):
@@ -34,7 +41,9 @@ def test_velocity_from_noisy_dropout_markers_matches_ground_truth_within_1_perce
     assert row["bridged_frames"] > 0.05 * row["frames"]  # dropouts were there to bridge
     assert row["steady_reached"]
     assert row["velocity_m_s"] == pytest.approx(row["truth_velocity_m_s"], rel=0.01)
-    assert row["slip"] == pytest.approx(1.0 - row["truth_travel_ratio"], rel=0.01)
+    # the slip ratio (actual / no-slip, the paper's) against the true one from the true screw speeds
+    assert row["travel_ratio"] == pytest.approx(row["truth_travel_ratio"], rel=0.01)
+    assert row["slip"] == pytest.approx(1.0 - row["truth_travel_ratio"], abs=0.01)
     assert row["rpm_source"] == "encoders" and row["screw_rpm"] == pytest.approx(60.0, rel=0.02)
     assert math.isfinite(row["power_w"]) and row["power_w"] > 0
 
@@ -68,7 +77,7 @@ def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(tri
     print(f"\nmocap pose error: rms {1e3 * np.sqrt((err ** 2).mean()):.3f} mm over {ok.sum()} poses")
     assert np.abs(err).max() < 1e-3
     x = rec.pose.values[:, 0]
-    assert x[-1] - x[0] > 0.05  # 2 s at about 60 mm/s
+    assert x[-1] - x[0] > 0.1  # 3 s at about 60 mm/s
     m0 = rec.markers.values[:, 0, 0]
     m0 = m0[np.isfinite(m0)]
     assert m0[-1] - m0[0] == pytest.approx(x[-1] - x[0], abs=0.005)
@@ -190,8 +199,8 @@ def test_a_short_recording_reports_no_steady_window(bed_recording, tmp_path):
     rec = read_recording(bed_recording)
     keep = rec.markers.t_s < 0.4
     rec.markers.t_s, rec.markers.values = rec.markers.t_s[keep], rec.markers.values[keep]
-    row = analyze_trial(rec, conditions_from_recording(rec))
-    assert not row["steady_reached"] and "steady" in row["steady_note"] and math.isnan(row["velocity_m_s"])
+    row = analyze_trial(rec, conditions_from_recording(rec), COARSE_STEADY)
+    assert not row["steady_reached"] and "min_duration_s" in row["steady_note"] and math.isnan(row["velocity_m_s"])
 
 
 def test_a_truncated_recording_warns_and_gives_the_readable_part(bed_recording, tmp_path, caplog):
@@ -234,3 +243,20 @@ def test_time_jumps_and_extra_topics_are_tolerated_and_reported(tmp_path):
     assert any("backwards" in w for w in r.warnings) and any("gaps longer" in w for w in r.warnings)
     assert "/tf_unrelated" in r.topics and r.markers is None
     np.testing.assert_allclose(r.pose.values[:, 0], 0.05 * r.pose.t_s, atol=1e-12)
+
+
+def test_the_cli_analyses_a_rosbag2_folder_like_a_file(bed_recording, tmp_path, capsys):
+    from screw_vehicle_sim.cli import main
+
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    shutil.copy(bed_recording, bag / "bag_0.mcap")
+    assert main(["-q", "analyze", str(bed_recording), str(bag), "--out", str(tmp_path / "out"), "--workers", "1",
+                 "--steady-tolerance", "0.2"]) == 0
+    out = capsys.readouterr().out
+    assert "2 trials in 1 conditions" in out and "travel ratio" in out
+    from screw_vehicle_sim.analysis.campaign import read_trials_csv
+
+    rows = read_trials_csv(tmp_path / "out" / "trials.csv")
+    assert rows[0]["velocity_m_s"] == rows[1]["velocity_m_s"]  # the same trial, read both ways
+    assert (tmp_path / "out" / "velocity_vs_rpm.png").stat().st_size > 0

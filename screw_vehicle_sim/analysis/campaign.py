@@ -183,13 +183,8 @@ def plot_campaign(rows: list[dict], summary: dict, out: Path, paper: dict | None
         if screw in exp:
             x = np.linspace(0, 125, 2)
             ax.plot(x, exp[screw] * x, ls=":", color=f"C{k}", label=f"{screw} paper experiment {exp[screw]:.3f}")
-    ax.set_xlabel("screw speed [rpm]")
-    ax.set_ylabel("craft velocity [mm/s]")
-    ax.set_title("velocity vs rpm (Earth)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, ax, "screw speed [rpm]", "craft velocity [mm/s]", "velocity vs rpm (Earth)",
+          out / "velocity_vs_rpm.png")
 
     fig, ax = plt.subplots(figsize=(5, 5))
     top = 0.0
@@ -207,13 +202,8 @@ def plot_campaign(rows: list[dict], summary: dict, out: Path, paper: dict | None
     slope_exp = (paper or {}).get("earth_results", {}).get("experiment_slip_slope_all")
     if slope_exp:
         ax.plot(xs, slope_exp * xs, "k:", label=f"paper experiment {slope_exp:.3f}")
-    ax.set_xlabel("no-slip velocity [mm/s]")
-    ax.set_ylabel("craft velocity [mm/s]")
-    ax.set_title("actual vs no-slip velocity (Earth)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "actual_vs_no_slip.png", dpi=110)
-    plt.close(fig)
+    _save(plt, fig, ax, "no-slip velocity [mm/s]", "craft velocity [mm/s]", "actual vs no-slip velocity (Earth)",
+          out / "actual_vs_no_slip.png")
 
     gs = summary["gravity_scaling"]
     if gs:
@@ -229,3 +219,13 @@ def plot_campaign(rows: list[dict], summary: dict, out: Path, paper: dict | None
         fig.tight_layout()
         fig.savefig(out / "gravity_scaling.png", dpi=110)
         plt.close(fig)
+
+
+def _save(plt, fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

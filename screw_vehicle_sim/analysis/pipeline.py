@@ -6,11 +6,13 @@ gravity: name them). Trials are read in parallel, one process per core.
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from ..config import validate
 from .campaign import write_outputs
 from .recording import TopicRoles, read_recording, topic_roles
 from .steady import SteadyParams
@@ -31,12 +33,22 @@ def load_paper_reference() -> dict | None:
     return None
 
 
-def analyze_one(path, mapping="sim_node", conditions: dict | None = None,
-                steady: SteadyParams = SteadyParams()) -> dict:
+def steady_params_of(rec, steady: SteadyParams | None) -> SteadyParams:
+    """The steady-state criterion: as given, else the one the simulator's run configuration
+    names (a coarse bed needs a wider band), else the default."""
+    if steady is not None:
+        return steady
+    cfg = rec.metadata.get("screw_vehicle_sim", {}).get("run_config")
+    if cfg:
+        return validate(SteadyParams, json.loads(cfg).get("run", {}).get("steady", {}), root="run.steady")
+    return SteadyParams()
+
+
+def analyze_one(path, mapping="sim_node", conditions: dict | None = None, steady: SteadyParams | None = None) -> dict:
     """One trial's row (``trial.analyze_trial``) from a recording."""
     rec = read_recording(path, mapping if isinstance(mapping, TopicRoles) else topic_roles(mapping))
     cond = conditions_from_recording(rec, **(conditions or {}))
-    return analyze_trial(rec, cond, steady)
+    return analyze_trial(rec, cond, steady_params_of(rec, steady))
 
 
 def _one(args):
@@ -44,7 +56,7 @@ def _one(args):
 
 
 def analyze_recordings(paths, out, mapping="sim_node", conditions: dict | None = None,
-                       steady: SteadyParams = SteadyParams(), workers: int | None = None,
+                       steady: SteadyParams | None = None, workers: int | None = None,
                        with_paper: bool = True) -> tuple[list[dict], dict]:
     """All trials' rows, written with the summary and plots into ``out``."""
     paths = [Path(p) for p in paths]

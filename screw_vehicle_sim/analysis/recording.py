@@ -48,6 +48,7 @@ class TopicRoles(Params):
     rigid_body_name: str = ""
     ground_truth: str | None = None  # nav_msgs/Odometry (simulation only)
     screw_power: str | None = None  # Float64MultiArray [left, right] W (simulation only)
+    screw_joints: str | None = None  # JointState, true screw speeds (simulation only)
 
 
 def topic_roles(mapping: str | dict = "sim_node") -> TopicRoles:
@@ -81,6 +82,7 @@ class Recording:
     rpm_command: Series | None  # values (n, 2) rpm
     ground_truth: Series | None  # values (n, 10): position, velocity (world frame), orientation (w, x, y, z)
     screw_power: Series | None  # values (n, 2) W
+    screw_rpm_true: Series | None = None  # values (n, 2) rpm, from the true joint speeds (simulation only)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     topics: dict[str, str] = field(default_factory=dict)  # topic -> type, all in the file
     warnings: list[str] = field(default_factory=list)
@@ -173,8 +175,9 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
     roles = roles if isinstance(roles, TopicRoles) else topic_roles(roles)
     marker_index = {topic: i for i, topic in enumerate(roles.markers)}
     wanted = {t for t in (roles.rpm_command, roles.encoders, roles.mocap_pose, roles.rigid_bodies,
-                          roles.ground_truth, roles.screw_power) if t} | set(marker_index)
-    raw = {k: ([], []) for k in ("markers", "pose", "encoders", "rpm_command", "ground_truth", "screw_power")}
+                          roles.ground_truth, roles.screw_power, roles.screw_joints) if t} | set(marker_index)
+    raw = {k: ([], []) for k in ("markers", "pose", "encoders", "rpm_command", "ground_truth", "screw_power",
+                                 "screw_rpm_true")}
     marker_rows: dict[float, np.ndarray] = {}
     decoders: dict[int, object] = {}
     factory = DecoderFactory()
@@ -215,6 +218,9 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
                     R = _rotation(q.w, q.x, q.y, q.z)  # twist is in the child (body) frame
                     raw["ground_truth"][0].append(_stamp(m))
                     raw["ground_truth"][1].append([p.x, p.y, p.z, *(R @ [v.x, v.y, v.z]), q.w, q.x, q.y, q.z])
+                elif ch.topic == roles.screw_joints and len(m.velocity) == 2:
+                    raw["screw_rpm_true"][0].append(_stamp(m))
+                    raw["screw_rpm_true"][1].append([w * 30.0 / np.pi for w in m.velocity])
         rec.metadata.update(stream.metadata)
         if not stream.complete:
             rec.truncated = True
@@ -224,7 +230,7 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
         stamps = sorted(marker_rows)
         raw["markers"] = (stamps, [marker_rows[s] for s in stamps])
     for name, dtype in (("markers", float), ("pose", float), ("encoders", np.int64), ("rpm_command", float),
-                        ("ground_truth", float), ("screw_power", float)):
+                        ("ground_truth", float), ("screw_power", float), ("screw_rpm_true", float)):
         s = _series(*raw[name], dtype=dtype)
         _check_time(name, s, raw[name][0], gap_warning_s, rec.warnings)
         setattr(rec, name, s)

@@ -11,7 +11,8 @@
   actual / no-slip (the paper's "slip ratio", its Fig. 4 slope), slip = 1 - travel ratio.
 - Power: the mean recorded mechanical power of both screws over the window (simulation only).
 - Ground truth (simulation only): the same velocity of the tracked point (the pivot, at its
-  body-frame offset from the centre of mass fitted over the trial) and of the centre of mass.
+  body-frame offset from the centre of mass fitted over the trial) and of the centre of mass;
+  the true travel ratio from it and the true screw speeds.
   The two differ while the craft pitches or sinks: the markers ride 7 cm above the centre of
   mass, so a changing pitch moves them forward or back relative to it.
 """
@@ -137,7 +138,13 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
         for key, track in (("truth_com_velocity_m_s", com), ("truth_velocity_m_s", tracked)):
             a, b = np.interp([lo, hi], gt.t_s, (track[:, :2] - track[0, :2]) @ u)
             row[key] = float((b - a) / (hi - lo))
-    row["truth_travel_ratio"] = row["truth_velocity_m_s"] / row["no_slip_velocity_m_s"]
+    true_rpm = rec.screw_rpm_true
+    if true_rpm is not None and sel.any():
+        tr = (true_rpm.t_s >= lo) & (true_rpm.t_s <= hi)
+        rpm_true = float(true_rpm.values[tr].mean()) if tr.any() else math.nan
+    else:
+        rpm_true = rpm
+    row["truth_travel_ratio"] = row["truth_velocity_m_s"] / (cond.pitch_m * rpm_true / 60.0)
     return row
 
 
