@@ -207,6 +207,7 @@ class SimNode(Node):
         self.done = False
         self._wall0 = time.monotonic()
         self._sim0 = self.sim.time_s
+        self._pace0 = (self._wall0, self._sim0)  # wall and sim time pacing counts from (reset when switched on)
         self._diag = (time.monotonic(), 0, self.sim.time_s)
         self._last_log = time.monotonic()
         self._behind_warned = False
@@ -261,6 +262,9 @@ class SimNode(Node):
         for c in changes:
             if c.name == "real_time" and not isinstance(c.value, bool):
                 return SetParametersResult(successful=False, reason="real_time: true or false")
+        if any(c.name == "real_time" for c in changes):
+            self._pace0 = (time.monotonic(), self.sim.time_s)
+            self._behind_warned = False
         return SetParametersResult(successful=True)
 
     # ------------------------------------------------------------------ input
@@ -314,13 +318,13 @@ class SimNode(Node):
                 self.done = True
                 self.get_logger().info(f"duration_s = {p.duration_s:g} s reached")
                 break
-            if real_time and self.sim.time_s - self._sim0 >= time.monotonic() - self._wall0:
+            if real_time and self.sim.time_s - self._pace0[1] >= time.monotonic() - self._pace0[0]:
                 break
             self.step_once()
             if time.monotonic() - wall_start > 0.01:
                 break
         if real_time:
-            lag = (time.monotonic() - self._wall0) - (self.sim.time_s - self._sim0)
+            lag = (time.monotonic() - self._pace0[0]) - (self.sim.time_s - self._pace0[1])
             if lag > 1.0 and not self._behind_warned:
                 self._behind_warned = True
                 self.get_logger().warning(f"cannot keep up with real time: {lag:.1f} s behind; the model runs at "

@@ -200,7 +200,7 @@ def test_a_short_recording_reports_no_steady_window(bed_recording, tmp_path):
     keep = rec.markers.t_s < 0.4
     rec.markers.t_s, rec.markers.values = rec.markers.t_s[keep], rec.markers.values[keep]
     row = analyze_trial(rec, conditions_from_recording(rec), COARSE_STEADY)
-    assert not row["steady_reached"] and "min_duration_s" in row["steady_note"] and math.isnan(row["velocity_m_s"])
+    assert not row["steady_reached"] and "window" in row["steady_note"] and math.isnan(row["velocity_m_s"])
 
 
 def test_a_truncated_recording_warns_and_gives_the_readable_part(bed_recording, tmp_path, caplog):

@@ -365,6 +365,9 @@ def test_structural_parameters_are_read_only_and_pacing_can_change(ctx, tmp_path
     h = Harness(ctx, tmp_path, record=False)
     try:
         assert not h.node.set_parameters([Parameter("screw", value="P4")])[0].successful
+        w0 = time.monotonic()
+        h.spin_until(lambda: time.monotonic() - w0 > 0.3)  # unpaced first: the stand runs ahead of wall time
+        assert h.t > 0.6
         assert h.node.set_parameters([Parameter("real_time", value=True)])[0].successful
         assert not h.node.set_parameters([Parameter("real_time", value="yes")])[0].successful
         t0, w0 = h.t, time.monotonic()
