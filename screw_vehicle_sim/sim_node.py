@@ -313,7 +313,10 @@ class SimNode(Node):
         p = self.params
         wall_start = time.monotonic()
         real_time = self.get_parameter("real_time").value
-        while True:
+        while not self.done:
+            if not self.context.ok():
+                self.done = True
+                break
             if p.duration_s and self.sim.time_s >= p.duration_s - 1e-12:
                 self.done = True
                 self.get_logger().info(f"duration_s = {p.duration_s:g} s reached")
@@ -351,7 +354,13 @@ class SimNode(Node):
         return s
 
     def _send(self, role: str, msg, time_s: float) -> None:
-        self.pub[role].publish(msg)
+        try:
+            self.pub[role].publish(msg)
+        except Exception:  # noqa: BLE001 - rclpy's RCLError once a signal has shut the context down
+            if self.context.ok():
+                raise
+            self.done = True  # SIGINT / SIGTERM mid-step: stop; main() closes the recording
+            return
         self._record(role, msg, time_s)
 
     def _publish(self, s: CraftSample) -> None:
