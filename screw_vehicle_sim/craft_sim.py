@@ -1,7 +1,7 @@
 """The simulated craft, stepped one interval at a time and commanded as its host commands it.
 
 Two simulations share one interface (``CraftSimulation``), used by ``runs.run`` (the paper's
-protocol) and by the ROS node (``ros.sim_node``):
+protocol) and by the ROS node (``sim_node``):
 
 - ``BedSimulation``: the craft on a settled DEM bed, DEM and multi-body coupled every
   ``run.coupling_steps`` DEM steps (``craft.coupling``), with the moving window.

@@ -27,23 +27,14 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .analysis.steady import (
-    SteadyParams,
-    SteadyState,
-    no_slip_velocity_m_s,
-    steady_state,
-    travel_ratio,
-)
+from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, steady_state, travel_ratio
 from .config import Params, load
 from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
 from .craft_sim import BedSimulation, bed_at_gravity  # noqa: F401 (bed_at_gravity: public here too)
 from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
-from .dem.params import (
-    GRAVITY_PRESETS_M_S2,
-    MaterialsParams,
-)
+from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams
 from .drive.chain import check_rpm
 
 log = logging.getLogger(__name__)
@@ -188,7 +179,7 @@ def plot_run(result: RunResult, path) -> None:
     plt.close(fig)
 
 
-# --------------------------------------------------------------------------- set-up
+# --------------------------------------------------------------------------- provenance
 
 def git_revision() -> str:
     try:
