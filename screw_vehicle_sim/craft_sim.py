@@ -35,7 +35,7 @@ from .dem.simulation import DemSimulation, resolve_timestep
 from .drive import chain
 from .drive.chain import DriveSample, check_rpm
 from .drive.sabertooth import PacketError, parse_packet, signed_power
-from .errors import ConfigError
+from .errors import ConfigError, TimestepError
 
 log = logging.getLogger(__name__)
 
@@ -229,8 +229,8 @@ class BedSimulation(CraftSimulation):
             self.window.shift(self.craft.dem, st.x[0] + self._lo[0])
         self.craft.step(1)
         if not np.all(np.isfinite(self.craft.state.x)):
-            raise ConfigError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
-                              f"run.coupling_steps (now {self.config.run.coupling_steps})")
+            raise TimestepError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
+                                f"run.coupling_steps (now {self.config.run.coupling_steps})")
 
     def _pose(self):
         st = self.craft.state

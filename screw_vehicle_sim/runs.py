@@ -36,6 +36,7 @@ from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams
 from .drive.chain import check_rpm
+from .errors import TimestepError
 
 log = logging.getLogger(__name__)
 
@@ -229,11 +230,19 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     wall0 = last_log = time.perf_counter()
     next_command = rp.motor_start_s
     x0 = sim.start_state.x
+    failure = ""
     for k in range(n_intervals):
         if sim.time_s >= next_command - 1e-12:
             sim.command([rp.rpm, rp.rpm])
             next_command += rp.command_period_s
-        sim.step()
+        try:
+            sim.step()
+        except TimestepError as err:  # the state blew up: keep what was recorded before it
+            if not rec.rows:
+                raise
+            failure = str(err)
+            log.error("run stopped at t = %.4g s: %s; the series up to there are kept", sim.time_s, failure)
+            break
         s, dem = sim.sample(), craft.dem
         rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation, velocity_m_s=s.velocity_m_s,
                 angular_velocity_rad_s=s.angular_velocity_rad_s, screw_rpm=s.screw_rpm,
@@ -253,7 +262,7 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
     return _summarise(config, series, pitch, model, g, wall_s, sim.window,
-                      info=dict(dt_s=sim.dt_s, coupling_interval_s=sim.interval_s,
+                      info=dict(failure=failure, dt_s=sim.dt_s, coupling_interval_s=sim.interval_s,
                                 n_particles_start=sim.n_particles_start, bed_file=str(sim.bed.path or ""),
                                 bed_stats=sim.bed.stats.as_dict(), git_revision=git_revision(),
                                 craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
@@ -298,6 +307,7 @@ def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResu
         pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
         wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
         n_particles_max=int(series["n_particles"].max()), window_shifts=window.shifts,
+        failure=info.get("failure", ""),
     )
     return RunResult(config, series, summary, st, info)
 
@@ -312,6 +322,8 @@ def format_summary(s: dict) -> str:
     v = s["steady_velocity_m_s"]
     lines = [f"{s['screw']} at {s['rpm']:g} rpm, g = {s['gravity_m_s2']:g} m/s^2, {s['duration_s']:.3g} s simulated "
              f"in {s['wall_s']:.0f} s ({s['wall_s_per_sim_s']:.0f} s per simulated s)"]
+    if s.get("failure"):
+        lines.append(f"STOPPED EARLY: {s['failure']}")
     if s["steady_reached"]:
         lines.append(f"steady from {s['steady_start_s']:.2f} s: velocity {1e3 * v:.2f} "
                      f"(+- {1e3 * s['steady_velocity_sem_m_s']:.2f}) mm/s, no-slip "

@@ -84,3 +84,25 @@ def test_paper_config_is_the_papers_grains_materials_and_step():
     materials = load(MaterialsParams, cfg.materials_file)
     glass_abs = next(i for i in materials.interactions if set(i.pair) == {"glass", "abs"})
     assert (glass_abs.restitution, glass_abs.static_friction, glass_abs.rolling_friction) == (0.7, 0.174, 0.162)
+
+
+def test_a_run_that_blows_up_part_way_hands_back_what_it_recorded(coarse, monkeypatch, tmp_path):
+    from screw_vehicle_sim.craft_sim import BedSimulation
+    from screw_vehicle_sim.errors import TimestepError
+    from screw_vehicle_sim.runs import format_summary
+
+    real_step, calls = BedSimulation.step, []
+
+    def failing_step(self):  # the 31st interval diverges, as an unstable step would
+        calls.append(1)
+        if len(calls) > 30:
+            raise TimestepError("particle positions became non-finite (test)")
+        real_step(self)
+
+    monkeypatch.setattr(BedSimulation, "step", failing_step)
+    cfg, materials, bed = coarse
+    r = run(cfg.with_overrides(duration_s=0.05), materials=materials, bed=bed, progress=False)
+    assert len(r.series["time_s"]) == 30 and "non-finite" in r.summary["failure"]
+    assert "STOPPED EARLY" in format_summary(r.summary)
+    r.save(tmp_path)  # and it can be saved like any run
+    assert (tmp_path / "run.npz").is_file()
