@@ -55,7 +55,7 @@ def _run(args) -> int:
     out = result.save(args.out)
     print(format_summary(result.summary))
     print(f"saved: {out}/run.npz, run.json, run.png")
-    return 0
+    return 3 if result.summary["failure"] else 0  # stopped early: what was recorded is saved
 
 
 def _bench(args) -> int:

@@ -49,6 +49,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 from .config import Params, config_dir, validate
 from .craft.assembly import build_craft
 from .craft_sim import BedSimulation, CraftSample, CraftSimulation, StandSimulation
+from .dem.integrate import quat_matrix
 from .dem.params import MaterialsParams, material_table
 from .errors import ConfigError
 from .mcap_log import McapRecorder, offered_qos_yaml
@@ -426,10 +427,7 @@ class SimNode(Node):
         pose.position.x, pose.position.y, pose.position.z = (float(v) for v in s.position_m)
         pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = \
             (float(v) for v in s.orientation)
-        w, x, y, z = s.orientation
-        R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                      [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        R = quat_matrix(s.orientation)
         v_body, w_body = R.T @ s.velocity_m_s, R.T @ s.angular_velocity_rad_s
         tw = msg.twist.twist
         tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in v_body)

@@ -61,15 +61,15 @@ def test_the_steady_window_excludes_the_start_up(trial):
 def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(trial, coarse):
     """The node's camera: pose = the markers' centroid of the true pose, exposed latency_s
     before its stamp; marker noise 0.2 mm per axis."""
-    from screw_vehicle_sim.analysis.recording import _rotation
     from screw_vehicle_sim.craft.assembly import build_craft
+    from screw_vehicle_sim.dem.integrate import quat_matrix
     from screw_vehicle_sim.dem.params import material_table
 
     rec, _ = trial
     cfg, materials, _ = coarse
     pivot = build_craft(cfg.craft, material_table(materials)).markers_m.mean(axis=0)
     gt = rec.ground_truth
-    true_pivot = np.array([v[:3] + _rotation(*v[6:10]) @ pivot for v in gt.values])
+    true_pivot = np.array([v[:3] + quat_matrix(v[6:10]) @ pivot for v in gt.values])
     t = rec.pose.t_s - 5e-3
     ok = (t >= gt.t_s[0]) & (t <= gt.t_s[-1])
     expected = np.column_stack([np.interp(t[ok], gt.t_s, true_pivot[:, k]) for k in range(3)])
@@ -187,6 +187,11 @@ def test_outputs_are_written(tmp_path):
 def test_an_unknown_mapping_names_the_known_ones():
     with pytest.raises(RecordingError, match="hardware_vrpn_mocap"):
         topic_roles("optitrack_v9")
+
+
+def test_a_mapping_pointing_at_the_wrong_type_is_refused(bed_recording):
+    with pytest.raises(RecordingError, match=r"/sim/ground_truth/odom holds nav_msgs/msg/Odometry.*PoseStamped"):
+        read_recording(bed_recording, {"mocap_pose": "/sim/ground_truth/odom"})
 
 
 def test_a_recording_without_marker_or_pose_topics_says_what_it_has(bed_recording):

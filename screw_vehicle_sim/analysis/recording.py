@@ -26,6 +26,7 @@ import numpy as np
 from pydantic import Field
 
 from ..config import Params, load_yaml, validate
+from ..dem.integrate import quat_matrix
 from ..errors import ScrewSimError
 from ..mcap_log import RecordStream, iter_messages
 
@@ -133,6 +134,13 @@ def decode_multiarray(data: bytes, fmt: str) -> tuple:
 
 # ------------------------------------------------------------------ reading
 
+_MULTI = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int64MultiArray")
+_EXPECTED_TYPES = {"markers": ("geometry_msgs/msg/PointStamped",), "mocap_pose": ("geometry_msgs/msg/PoseStamped",),
+                   "encoders": _MULTI, "rpm_command": _MULTI, "screw_power": _MULTI,
+                   "ground_truth": ("nav_msgs/msg/Odometry",), "screw_joints": ("sensor_msgs/msg/JointState",),
+                   "rigid_bodies": ("mocap4r2_msgs/msg/RigidBodies",)}
+
+
 def _mcap_files(path: Path) -> list[Path]:
     if path.is_dir():  # a rosbag2 folder: its split files in order
         files = sorted(path.glob("*.mcap"))
@@ -189,6 +197,11 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
                 rec.topics.setdefault(ch.topic, schema.name if schema else "?")
                 if ch.topic not in wanted:
                     continue
+                expected = _EXPECTED_TYPES.get("markers" if ch.topic in marker_index else
+                                               next((r for r in _EXPECTED_TYPES if getattr(roles, r) == ch.topic), ""))
+                if expected and (schema is None or schema.name not in expected):
+                    raise RecordingError(f"{file}: topic {ch.topic} holds {schema.name if schema else '?'}, the "
+                                         f"mapping's role for it needs {' or '.join(expected)}")
                 if ch.topic in marker_index:
                     t, xyz = decode_point_stamped(msg.data)
                     row = marker_rows.setdefault(t, np.full((max(3, len(marker_index)), 3), np.nan))
@@ -199,7 +212,7 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
                     raw["pose"][0].append(t)
                     raw["pose"][1].append(v)
                     continue
-                if schema.name in ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int64MultiArray"):
+                if schema.name in _MULTI:
                     role = {roles.encoders: "encoders", roles.rpm_command: "rpm_command",
                             roles.screw_power: "screw_power"}[ch.topic]
                     values = decode_multiarray(msg.data, "d" if "Float64" in schema.name else "q")
@@ -215,7 +228,7 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
                 elif ch.topic == roles.ground_truth:
                     p, v = m.pose.pose.position, m.twist.twist.linear
                     q = m.pose.pose.orientation
-                    R = _rotation(q.w, q.x, q.y, q.z)  # twist is in the child (body) frame
+                    R = quat_matrix((q.w, q.x, q.y, q.z))  # twist is in the child (body) frame
                     raw["ground_truth"][0].append(_stamp(m))
                     raw["ground_truth"][1].append([p.x, p.y, p.z, *(R @ [v.x, v.y, v.z]), q.w, q.x, q.y, q.z])
                 elif ch.topic == roles.screw_joints and len(m.velocity) == 2:
@@ -241,12 +254,6 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
 
 def _stamp(m) -> float:
     return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
-
-
-def _rotation(w, x, y, z) -> np.ndarray:
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def _rigid_body(m, name: str, raw: dict, marker_rows: dict) -> None:
