@@ -265,3 +265,54 @@ def test_the_cli_analyses_a_rosbag2_folder_like_a_file(bed_recording, tmp_path, 
     rows = read_trials_csv(tmp_path / "out" / "trials.csv")
     assert rows[0]["velocity_m_s"] == rows[1]["velocity_m_s"]  # the same trial, read both ways
     assert (tmp_path / "out" / "velocity_vs_rpm.png").stat().st_size > 0
+
+
+def test_a_mocap4r2_recording_is_read_through_its_mapping(tmp_path):
+    """mocap4r2_optitrack_driver's /rigid_bodies (mocap4r2_msgs is not on PyPI: the types are
+    registered from their .msg text, as a hardware recording carries them in its schemas)."""
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+
+    from screw_vehicle_sim.craft.geometry import MarkerParams
+    from screw_vehicle_sim.mcap_log import LIBRARY, offered_qos_yaml
+
+    marker = ("int8 USE_NAME=0\nint8 USE_INDEX=1\nint8 USE_BOTH=2\nint8 id_type\nint32 marker_index\n"
+              "string marker_name\ngeometry_msgs/Point translation\n")
+    body = "string rigid_body_name\nmocap4r2_msgs/Marker[] markers\ngeometry_msgs/Pose pose\n"
+    bodies = "std_msgs/Header header\nuint32 frame_number\nmocap4r2_msgs/RigidBody[] rigidbodies\n"
+    ts = get_typestore(Stores.ROS2_KILTED)
+    types = {}
+    for text, name in ((marker, "Marker"), (body, "RigidBody"), (bodies, "RigidBodies")):
+        types.update(get_types_from_msg(text, f"mocap4r2_msgs/msg/{name}"))
+    ts.register(types)
+    T = ts.types
+    from mcap.writer import Writer
+
+    template = np.asarray(MarkerParams().positions_m)
+    with open(tmp_path / "m4r2.mcap", "wb") as f:
+        w = Writer(f)
+        w.start(profile="ros2", library=LIBRARY)
+        text, _ = ts.generate_msgdef("mocap4r2_msgs/msg/RigidBodies", ros_version=2)
+        sid = w.register_schema("mocap4r2_msgs/msg/RigidBodies", "ros2msg", text.encode())
+        cid = w.register_channel("/rigid_bodies", "cdr", sid, {"offered_qos_profiles": offered_qos_yaml(
+            "reliable", "volatile", 1000)})
+        for k, t in enumerate(np.arange(0.0, 3.0, 1 / 120)):
+            x = 0.04 * t
+            P = T["geometry_msgs/msg/Point"]
+            mk = [T["mocap4r2_msgs/msg/Marker"](id_type=1, marker_index=i, marker_name="",
+                                                  translation=P(x=template[i, 0] + x, y=template[i, 1], z=template[i, 2]))
+                  for i in range(3)]
+            pose = T["geometry_msgs/msg/Pose"](position=P(x=x, y=0.0, z=0.1),
+                                               orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+            other = T["mocap4r2_msgs/msg/RigidBody"](rigid_body_name="7", markers=[], pose=pose)
+            craft = T["mocap4r2_msgs/msg/RigidBody"](rigid_body_name="1", markers=mk, pose=pose)
+            ns = int(round(t * 1e9))
+            h = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                                         frame_id="map")
+            msg = T["mocap4r2_msgs/msg/RigidBodies"](header=h, frame_number=k, rigidbodies=[other, craft])
+            w.add_message(cid, ns, ts.serialize_cdr(msg, "mocap4r2_msgs/msg/RigidBodies"), ns)
+        w.finish()
+    rec = read_recording(tmp_path / "m4r2.mcap", "hardware_mocap4r2")
+    assert len(rec.markers) == len(rec.pose) == 360 and np.isfinite(rec.markers.values).all()
+    row = analyze_trial(rec, conditions_from_recording(rec, screw="P4", rpm_setpoint=60.0))
+    assert row["steady_reached"] and row["velocity_m_s"] == pytest.approx(0.04, rel=1e-6)
+    assert row["rpm_source"] == "set-point" and row["travel_ratio"] == pytest.approx(1.0, rel=1e-6)
