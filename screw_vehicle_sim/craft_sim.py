@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import logging
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,8 +64,9 @@ class CraftSample:
     n_particles: int
 
 
-class CraftSimulation:
-    """What both simulations offer: ``command``, ``step``, ``sample``."""
+class CraftSimulation(ABC):
+    """What both simulations offer: ``command``, ``step``, ``sample``; each supplies its
+    clock (``time_s``), its step and the chassis pose (``_pose``)."""
 
     model: CraftModel
     drives: CraftDrives
@@ -72,8 +74,9 @@ class CraftSimulation:
     interval_s: float
 
     @property
+    @abstractmethod
     def time_s(self) -> float:
-        raise NotImplementedError
+        """Simulated time [s]."""
 
     def command(self, rpm_forward) -> None:
         """Send both firmware channels a set-point [rpm, forward sense]; it is also the
@@ -110,11 +113,13 @@ class CraftSimulation:
                 applied += 1
         return applied, dropped
 
+    @abstractmethod
     def step(self) -> None:
-        raise NotImplementedError
+        """Advance one interval (``interval_s``)."""
 
+    @abstractmethod
     def _pose(self):
-        raise NotImplementedError
+        """Chassis centre of mass, orientation (w, x, y, z), velocity, angular velocity (world)."""
 
     def sample(self) -> CraftSample:
         x, q, v, w = self._pose()

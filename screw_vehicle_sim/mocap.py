@@ -63,9 +63,13 @@ class MocapCamera:
         self.frame_number = 0
         self._in_flight: deque[MocapFrame] = deque()
 
+    def due(self, time_s: float) -> bool:
+        """Whether a frame is due at ``time_s``."""
+        return time_s >= self.next_capture_s - 1e-12
+
     def capture(self, time_s: float, markers_world_m) -> bool:
         """Expose a frame if one is due at ``time_s``; returns whether one was taken."""
-        if time_s < self.next_capture_s - 1e-12:
+        if not self.due(time_s):
             return False
         p = self.params
         while self.next_capture_s <= time_s + 1e-12:  # one frame, however long the step was

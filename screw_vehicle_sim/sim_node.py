@@ -342,7 +342,7 @@ class SimNode(Node):
                 f"t = {s.time_s:.3f} s | real-time factor {self._rtf():.3g} | {self.sim.n_particles} particles | "
                 f"x = {1e3 * s.position_m[0]:.1f} mm | screw rpm {s.screw_rpm[0]:.1f} / {s.screw_rpm[1]:.1f}")
 
-    def step_once(self) -> CraftSample:
+    def step_once(self) -> None:
         """Apply the latest command, advance one simulation step, publish what is due."""
         if self._pending is not None:
             self.sim.command(self._pending)
@@ -350,9 +350,7 @@ class SimNode(Node):
             self.commands_applied += 1
         self.sim.step()
         self.steps += 1
-        s = self.sim.sample()
-        self._publish(s)
-        return s
+        self._publish()
 
     def _send(self, role: str, msg, time_s: float) -> None:
         try:
@@ -364,17 +362,21 @@ class SimNode(Node):
             return
         self._record(role, msg, time_s)
 
-    def _publish(self, s: CraftSample) -> None:
-        t, p = s.time_s, self.params
+    def _publish(self) -> None:
+        t, p = self.sim.time_s, self.params
+        encoders, camera, truth = self._every["encoders"].due(t), self.camera.due(t), self._every["truth"].due(t)
+        # the craft's sample only when something needs it (most steps publish /clock at most)
+        s = self.sim.sample() if encoders or camera or truth else None
         if self._every["clock"].due(t):
             self._send("clock", ClockMsg(clock=stamp(t)), t)
-        if self._every["encoders"].due(t):
+        if encoders:
             self._send("encoders", _array(s.encoder_ticks, Int64MultiArray), t)
             self._send("joint_states", self._encoder_joint_state(s), t)
-        self.camera.capture(t, s.markers_m)
+        if camera:
+            self.camera.capture(t, s.markers_m)
         for frame in self.camera.delivered(t):
             self._publish_mocap(frame)
-        if self._every["truth"].due(t):
+        if truth:
             self._send("ground_truth", self._odometry(s), t)
             js = JointState()
             js.header.stamp, js.header.frame_id = stamp(t), p.base_frame
