@@ -219,11 +219,11 @@ def bench_analysis(args) -> None:
     plan = [(s, r, k) for s in screws for r in rpms for k in range(args.trials // (len(screws) * len(rpms)))]
     files, truth = [], {}
     t0 = time.perf_counter()
-    for s, r, k in plan:
+    for i, (s, r, k) in enumerate(plan):
         f = work / f"{s}_{r}rpm_{k}_{args.duration:g}s.mcap"
         v = 0.7 * screws[s] * r / 60.0
         if not f.exists():
-            write_trial(f, args.duration, r, v, seed=hash((s, r, k)) % 2**31)
+            write_trial(f, args.duration, r, v, seed=i)  # (hash() of a str is salted per process)
         files.append(f)
         truth[str(f)] = v
     print(f"analysis: {len(files)} recordings of {args.duration:g} s ready in {time.perf_counter() - t0:.1f} s "

@@ -134,14 +134,15 @@ class McapRecorder:
 class RecordStream:
     """The records of an MCAP file in file order, read sequentially so that a file cut short
     yields everything before the break. After iterating, ``complete`` says whether the footer
-    was reached, ``error`` why reading stopped early ("" if it did not), and ``metadata``
-    holds the Metadata records met (name -> mapping)."""
+    was reached, ``error`` why reading stopped early ("" if it did not), ``metadata`` holds the
+    Metadata records met (name -> mapping) and ``header`` the Header record (None until read)."""
 
     def __init__(self, f):
         self._f = f
         self.complete = False
         self.error = ""
         self.metadata: dict[str, dict[str, str]] = {}
+        self.header = None
 
     def __iter__(self):
         try:
@@ -151,6 +152,8 @@ class RecordStream:
                     continue
                 if type(record).__name__ == "Footer":
                     self.complete = True
+                elif type(record).__name__ == "Header":
+                    self.header = record
                 elif isinstance(record, Metadata):
                     self.metadata[record.name] = dict(record.metadata)
                 yield record
@@ -223,48 +226,44 @@ class RecoveryReport:
     error: str  # why reading stopped, if it stopped early
 
 
+def _start_recovered(writer: Writer, header) -> None:
+    if header is None:
+        writer.start(profile=Profile.ROS2, library=LIBRARY)
+    else:
+        writer.start(profile=header.profile, library=f"{header.library} (recovered by {LIBRARY})")
+
+
 def recover(src, dst) -> RecoveryReport:
     """Rewrite the readable part of MCAP file ``src`` (e.g. left by a killed recorder) as a
     clean file ``dst`` with summary and statistics. Records after the break are lost; the
-    ones before it are all kept, in order."""
+    messages before it are all kept, in order, and the metadata records after them (the last
+    one of each name)."""
     src, dst = Path(src), Path(dst)
     if dst.exists():
         raise ScrewSimError(f"{dst} exists already; recovery does not overwrite")
     new_schema: dict[int, int] = {}
     new_channel: dict[int, int] = {}
-    n_msg = n_meta = 0
+    n_msg = 0
     with open(src, "rb") as f_in, open(dst, "wb") as f_out:
         writer = Writer(f_out, compression=CompressionType.ZSTD)
         stream = RecordStream(f_in)
-        schemas: dict[int, Schema] = {}
-        channels: dict[int, Channel] = {}
         started = False
-        for record in stream:
-            if not started:
-                header = type(record).__name__ == "Header"
-                writer.start(profile=record.profile if header else Profile.ROS2,
-                             library=f"{record.library} (recovered by {LIBRARY})" if header else LIBRARY)
+        for ch, schema, record in iter_messages(stream):
+            if not started:  # the header is read by now
+                _start_recovered(writer, stream.header)
                 started = True
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                ch = channels[record.channel_id]
-                if ch.schema_id not in new_schema:
-                    s = schemas[ch.schema_id]
-                    new_schema[ch.schema_id] = writer.register_schema(s.name, s.encoding, s.data)
-                if ch.id not in new_channel:
-                    new_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding,
-                                                                 new_schema[ch.schema_id], dict(ch.metadata))
-                writer.add_message(new_channel[ch.id], record.log_time, record.data, record.publish_time,
-                                   record.sequence)
-                n_msg += 1
-            elif isinstance(record, Metadata):
-                writer.add_metadata(record.name, dict(record.metadata))
-                n_meta += 1
+            if ch.schema_id not in new_schema:
+                new_schema[ch.schema_id] = writer.register_schema(schema.name, schema.encoding, schema.data)
+            if ch.id not in new_channel:
+                new_channel[ch.id] = writer.register_channel(ch.topic, ch.message_encoding, new_schema[ch.schema_id],
+                                                             dict(ch.metadata))
+            writer.add_message(new_channel[ch.id], record.log_time, record.data, record.publish_time, record.sequence)
+            n_msg += 1
         if not started:
-            writer.start(profile=Profile.ROS2, library=LIBRARY)
+            _start_recovered(writer, stream.header)
+        for name, data in stream.metadata.items():
+            writer.add_metadata(name, data)
+        n_meta = len(stream.metadata)
         writer.finish()
     complete, error = stream.complete, stream.error
     if error:

@@ -182,8 +182,11 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
     path = Path(path)
     roles = roles if isinstance(roles, TopicRoles) else topic_roles(roles)
     marker_index = {topic: i for i, topic in enumerate(roles.markers)}
-    wanted = {t for t in (roles.rpm_command, roles.encoders, roles.mocap_pose, roles.rigid_bodies,
-                          roles.ground_truth, roles.screw_power, roles.screw_joints) if t} | set(marker_index)
+    expected = {topic: _EXPECTED_TYPES["markers"] for topic in marker_index}  # topic -> allowed types
+    expected.update({getattr(roles, r): types for r, types in _EXPECTED_TYPES.items()
+                     if r != "markers" and getattr(roles, r)})
+    multi_role = {getattr(roles, r): r for r in ("encoders", "rpm_command", "screw_power") if getattr(roles, r)}
+    checked: set[int] = set()  # channels whose type was checked
     raw = {k: ([], []) for k in ("markers", "pose", "encoders", "rpm_command", "ground_truth", "screw_power",
                                  "screw_rpm_true")}
     marker_rows: dict[float, np.ndarray] = {}
@@ -195,13 +198,13 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
             stream = RecordStream(f)
             for ch, schema, msg in iter_messages(stream):
                 rec.topics.setdefault(ch.topic, schema.name if schema else "?")
-                if ch.topic not in wanted:
+                if ch.topic not in expected:
                     continue
-                expected = _EXPECTED_TYPES.get("markers" if ch.topic in marker_index else
-                                               next((r for r in _EXPECTED_TYPES if getattr(roles, r) == ch.topic), ""))
-                if expected and (schema is None or schema.name not in expected):
-                    raise RecordingError(f"{file}: topic {ch.topic} holds {schema.name if schema else '?'}, the "
-                                         f"mapping's role for it needs {' or '.join(expected)}")
+                if ch.id not in checked:
+                    if schema is None or schema.name not in expected[ch.topic]:
+                        raise RecordingError(f"{file}: topic {ch.topic} holds {schema.name if schema else '?'}, the "
+                                             f"mapping's role for it needs {' or '.join(expected[ch.topic])}")
+                    checked.add(ch.id)
                 if ch.topic in marker_index:
                     t, xyz = decode_point_stamped(msg.data)
                     row = marker_rows.setdefault(t, np.full((max(3, len(marker_index)), 3), np.nan))
@@ -213,8 +216,7 @@ def read_recording(path, roles: TopicRoles | str | dict = "sim_node", gap_warnin
                     raw["pose"][1].append(v)
                     continue
                 if schema.name in _MULTI:
-                    role = {roles.encoders: "encoders", roles.rpm_command: "rpm_command",
-                            roles.screw_power: "screw_power"}[ch.topic]
+                    role = multi_role[ch.topic]
                     values = decode_multiarray(msg.data, "d" if "Float64" in schema.name else "q")
                     if len(values) == 2:  # a malformed command is not the craft's set-point
                         raw[role][0].append(msg.log_time * 1e-9)
