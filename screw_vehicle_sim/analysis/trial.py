@@ -79,6 +79,14 @@ def _trajectory(rec: Recording):
                          f"{', '.join(sorted(rec.topics)) or 'none'}); check the topic mapping")
 
 
+def _mean_in(series, lo: float, hi: float) -> np.ndarray:
+    """Mean of a series' values over [lo, hi] (NaN if it is absent or has no sample there)."""
+    if series is None:
+        return np.array(math.nan)
+    sel = (series.t_s >= lo) & (series.t_s <= hi)
+    return series.values[sel].mean(axis=0) if sel.any() else np.full(series.values.shape[1:], math.nan)
+
+
 def _slope(t, y, lo, hi) -> float:
     sel = (t >= lo) & (t <= hi)
     return float(np.polyfit(t[sel], y[sel], 1)[0]) if sel.sum() >= 2 else math.nan
@@ -119,18 +127,14 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
         screw_rpm = [_slope(enc.t_s, enc.values[:, k].astype(float), lo, hi) / cond.counts_per_rev * 60.0
                      for k in range(2)]
     row["screw_rpm_left"], row["screw_rpm_right"] = screw_rpm
-    rpm = float(np.mean(screw_rpm)) if all(math.isfinite(r) for r in screw_rpm) else rpm_nominal
+    from_encoders = all(math.isfinite(r) for r in screw_rpm)
+    rpm = float(np.mean(screw_rpm)) if from_encoders else rpm_nominal
     row["screw_rpm"] = rpm
-    row["rpm_source"] = "encoders" if all(math.isfinite(r) for r in screw_rpm) else "set-point"
+    row["rpm_source"] = "encoders" if from_encoders else "set-point"
     row["no_slip_velocity_m_s"] = cond.pitch_m * rpm / 60.0
     row["travel_ratio"] = st.velocity_m_s / row["no_slip_velocity_m_s"] if st.reached else math.nan
     row["slip"] = 1.0 - row["travel_ratio"]
-    power = rec.screw_power
-    if power is not None and sel.any():
-        ps = (power.t_s >= lo) & (power.t_s <= hi)
-        row["power_w"] = float(power.values[ps].sum(axis=1).mean()) if ps.any() else math.nan
-    else:
-        row["power_w"] = math.nan
+    row["power_w"] = float(np.sum(_mean_in(rec.screw_power, lo, hi)))  # both screws
     row["truth_velocity_m_s"] = row["truth_com_velocity_m_s"] = math.nan
     gt = rec.ground_truth
     if gt is not None and st.reached and len(gt) >= 2:
@@ -138,12 +142,7 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
         for key, track in (("truth_com_velocity_m_s", com), ("truth_velocity_m_s", tracked)):
             a, b = np.interp([lo, hi], gt.t_s, (track[:, :2] - track[0, :2]) @ u)
             row[key] = float((b - a) / (hi - lo))
-    true_rpm = rec.screw_rpm_true
-    if true_rpm is not None and sel.any():
-        tr = (true_rpm.t_s >= lo) & (true_rpm.t_s <= hi)
-        rpm_true = float(true_rpm.values[tr].mean()) if tr.any() else math.nan
-    else:
-        rpm_true = rpm
+    rpm_true = float(np.mean(_mean_in(rec.screw_rpm_true, lo, hi))) if rec.screw_rpm_true is not None else rpm
     row["truth_travel_ratio"] = row["truth_velocity_m_s"] / (cond.pitch_m * rpm_true / 60.0)
     return row
 
