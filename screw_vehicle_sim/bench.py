@@ -2,6 +2,7 @@
 
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
+    python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05]
 
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
 beads (spheres, Hertz-Mindlin, rolling friction, 5 frictional walls, dt 4.84e-6 s, skin
@@ -10,6 +11,10 @@ GRANULAR peer benchmark of ``shared/bench/lammps`` on the same bed files, interl
 repeat, so that our figure is quoted as a ratio measured on the same machine at the same time.
 
 ``craft``: wall time per simulated second of a craft run (``bench_craft``).
+
+``rft``: real-time factor of a craft run on the RFT terrain (``bench_rft``), the share of it
+spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
+simulated second, so the speed-up is a ratio measured at the same time.
 
 ``analysis``: the lab's pipeline on a campaign the size of the paper's experiments (180
 trials of 15 s, markers at 120 Hz; synthetic recordings with a known velocity, written once
@@ -239,6 +244,29 @@ def bench_analysis(args) -> None:
               f"msgs_per_s={n_msgs / wall:.3g} worst_velocity_error={100 * err:.3f}%")
 
 
+def bench_rft(args) -> None:
+    """The RFT craft run on one thread: wall per simulated second, real-time factor, and the
+    time inside ``RftTerrain.loads``; then the coarse DEM run for ``--dem-sim-s``."""
+    from .runs import load_run_config, run
+
+    numba.set_num_threads(1)
+    cfg = load_run_config(args.config, {"run": {"duration_s": args.sim_s}})
+    run(cfg.with_overrides(duration_s=0.05), progress=False)  # compile
+    r = run(cfg, progress=False)
+    spent = r.info["terrain_wall_s"]
+    wall = r.summary["wall_s"]
+    print(f"rft config={args.config} screw={cfg.craft.screw} rpm={cfg.run.rpm:g} interval_s={r.info['coupling_interval_s']:g} "
+          f"sim_s={args.sim_s} wall_s={wall:.2f} wall_s_per_sim_s={wall / args.sim_s:.3g} "
+          f"real_time_factor={args.sim_s / wall:.3g} terrain_share={spent / wall:.2f} "
+          f"terrain_real_time_factor={args.sim_s / spent:.3g} velocity_mm_s={1e3 * r.summary['steady_velocity_m_s']:.2f}")
+    if args.dem_sim_s > 0:
+        dem_cfg = load_run_config(args.dem_config, {"run": {"duration_s": args.dem_sim_s}})
+        d = run(dem_cfg, progress=False)
+        per = d.summary["wall_s_per_sim_s"]
+        print(f"dem config={args.dem_config} threads={numba.get_num_threads()} sim_s={args.dem_sim_s} "
+              f"wall_s_per_sim_s={per:.4g} rft_speedup={per / (wall / args.sim_s):.4g}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -260,6 +288,11 @@ def main(argv=None) -> int:
                    default=[(0.20, 0.20, 0.045), (0.24, 0.20, 0.045), (1.0, 0.20, 0.15)],
                    help="LxWxD [m] of paper-grain beds to extrapolate to (default: a moving-window bed, "
                         "the coarse bed's footprint, the lab bed)")
+    f = sub.add_parser("rft", help="real-time factor of the RFT craft run, beside the coarse DEM run")
+    f.add_argument("--config", default="run_rft")
+    f.add_argument("--sim-s", type=float, default=2.5)
+    f.add_argument("--dem-config", default="run_coarse")
+    f.add_argument("--dem-sim-s", type=float, default=0.05, help="simulated seconds of the DEM run (0: skip)")
     a = sub.add_parser("analysis", help="the analysis pipeline on 180 trials of 15 s (the paper's campaign)")
     a.add_argument("--trials", type=int, default=180)
     a.add_argument("--duration", type=float, default=15.0)
@@ -273,6 +306,8 @@ def main(argv=None) -> int:
         bench_dem(args)
     elif args.what == "craft":
         bench_craft(args)
+    elif args.what == "rft":
+        bench_rft(args)
     return 0
 
 

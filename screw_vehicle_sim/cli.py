@@ -64,6 +64,12 @@ def _bench(args) -> int:
     return bench.main(args.rest)
 
 
+def _calibrate_rft(args) -> int:
+    from .terrain import calibrate
+
+    return calibrate.main(args.rest)
+
+
 def _demo(args) -> int:
     from .analysis.campaign import format_summary
     from .demo import parse_profile, run_demo
@@ -175,6 +181,10 @@ def main(argv=None) -> int:
     m.add_argument("input", help="the damaged .mcap")
     m.add_argument("output", nargs="?", help="the clean file (default: INPUT_recovered.mcap beside it)")
     m.set_defaults(func=_recover_mcap)
+    c = sub.add_parser("calibrate-rft", help="fit the RFT terrain's coefficients to DEM plate intrusion tests "
+                                             "(see python -m screw_vehicle_sim.terrain.calibrate -h)")
+    c.add_argument("rest", nargs=argparse.REMAINDER)
+    c.set_defaults(func=_calibrate_rft)
     be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
     be.add_argument("rest", nargs=argparse.REMAINDER)
     be.set_defaults(func=_bench)

@@ -1,10 +1,12 @@
 """The simulated craft, stepped one interval at a time and commanded as its host commands it.
 
-Two simulations share one interface (``CraftSimulation``), used by ``runs.run`` (the paper's
+Three simulations share one interface (``CraftSimulation``), used by ``runs.run`` (the paper's
 protocol) and by the ROS node (``sim_node``):
 
 - ``BedSimulation``: the craft on a settled DEM bed, DEM and multi-body coupled every
   ``run.coupling_steps`` DEM steps (``craft.coupling``), with the moving window.
+- ``RftSimulation``: the same craft on the resistive-force half-space (``terrain.rft``),
+  coupled every ``rft.interval_s``: hundreds of times cheaper, calibrated against the DEM.
 - ``StandSimulation``: the craft held on a test stand, screws turning in air (no grains): each
   joint carries the screw's and the reflected rotor's inertia, driven by the same drive chain.
   The lab's no-load check of encoders and PID; the node runs it at about 7 times real time
@@ -25,7 +27,7 @@ import numpy as np
 
 from .config import load
 from .craft.assembly import CraftModel, build_craft
-from .craft.coupling import CoupledCraft, part_pose
+from .craft.coupling import CoupledCraft, dem_terrain, part_pose
 from .craft.drives import CraftDrives
 from .craft.rigid_body import initial_state
 from .dem.bed import BedParams, SettledBed, prepare_bed
@@ -37,6 +39,7 @@ from .drive import chain
 from .drive.chain import DriveSample, check_rpm
 from .drive.sabertooth import PacketError, parse_packet, signed_power
 from .errors import ConfigError, TimestepError
+from .terrain.rft import RftTerrain
 
 log = logging.getLogger(__name__)
 
@@ -146,6 +149,16 @@ class CraftSimulation(ABC):
         return 0
 
 
+def terrain_simulation(config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
+                       progress: bool = True) -> "CoupledSimulation":
+    """The simulation of ``config.terrain`` (``dem``: ``BedSimulation``, ``rft``: ``RftSimulation``)."""
+    if config.terrain == "rft":
+        if bed is not None:
+            raise ConfigError("bed: a run on terrain 'rft' has no DEM bed to take")
+        return RftSimulation(config, materials=materials)
+    return BedSimulation(config, materials=materials, bed=bed, progress=progress)
+
+
 def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
     """The bed settled under the run's gravity (its own cache entry)."""
     return bed.model_copy(update={"dem": bed.dem.model_copy(update={"gravity_m_s2": gravity_vector(gravity_m_s2)})})
@@ -186,7 +199,36 @@ def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, dro
     return initial_state(model.inertia, x=(x, y, z)), (lo, hi)
 
 
-class BedSimulation(CraftSimulation):
+class CoupledSimulation(CraftSimulation):
+    """A craft coupled to a terrain (``craft.coupling.CoupledCraft`` in ``self.craft``)."""
+
+    craft: CoupledCraft
+    config: object  # runs.RunConfig
+
+    @property
+    def time_s(self) -> float:
+        return self.craft.state.time_s
+
+    def _pose(self):
+        st = self.craft.state
+        return st.x, st.q, st.v, st.omega
+
+    def _advance(self, interval_hint: str) -> None:
+        self.craft.step(1)
+        if not np.all(np.isfinite(self.craft.state.x)):
+            raise TimestepError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
+                                f"{interval_hint}")
+
+    @abstractmethod
+    def terrain_counters(self) -> dict:
+        """The terrain's per-step statistics (contacts, list builds, submerged triangles)."""
+
+    @abstractmethod
+    def run_info(self) -> dict:
+        """What a run records of its terrain."""
+
+
+class BedSimulation(CoupledSimulation):
     """The craft on a DEM bed (module doc). ``config`` is a ``runs.RunConfig``; the bed is
     prepared at ``config.run``'s gravity (or ``bed`` is used: it must be at that gravity)."""
 
@@ -216,30 +258,59 @@ class BedSimulation(CraftSimulation):
         def dem_factory(meshes):
             return DemSimulation(particles, table, self.bed_params.dem, planes=self.window.planes(), meshes=meshes)
 
-        self.craft = CoupledCraft(dem_factory, list(self.model.parts), self.model.inertia, self.start_state,
-                                  self.drives, coupling_steps=rp.coupling_steps)
+        self.craft = CoupledCraft(dem_terrain(dem_factory, rp.coupling_steps), list(self.model.parts),
+                                  self.model.inertia, self.start_state, self.drives)
+        self.dem = self.craft.terrain.dem
         self.interval_s = self.craft.coupling_interval_s
 
     @property
-    def time_s(self) -> float:
-        return self.craft.state.time_s
-
-    @property
     def n_particles(self) -> int:
-        return self.craft.dem.particles.n_bodies
+        return self.dem.particles.n_bodies
 
     def step(self) -> None:
         st = self.craft.state
         if self.window.needs_shift(st.x[0] + self._hi[0]):
-            self.window.shift(self.craft.dem, st.x[0] + self._lo[0])
-        self.craft.step(1)
-        if not np.all(np.isfinite(self.craft.state.x)):
-            raise TimestepError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
-                                f"run.coupling_steps (now {self.config.run.coupling_steps})")
+            self.window.shift(self.dem, st.x[0] + self._lo[0])
+        self._advance(f"run.coupling_steps (now {self.config.run.coupling_steps})")
 
-    def _pose(self):
-        st = self.craft.state
-        return st.x, st.q, st.v, st.omega
+    def terrain_counters(self) -> dict:
+        return dict(n_mesh_contacts=int((self.dem.slot_key >= 0).sum()), n_list_builds=self.dem.n_rebuilds)
+
+    def run_info(self) -> dict:
+        return dict(terrain="dem", dt_s=self.dt_s, n_particles_start=self.n_particles_start,
+                    bed_file=str(self.bed.path or ""), bed_stats=self.bed.stats.as_dict(),
+                    window_shifts=self.window.shifts)
+
+
+class RftSimulation(CoupledSimulation):
+    """The craft on the resistive-force half-space (``terrain.rft``): same craft, drive chain
+    and protocol as ``BedSimulation``; no particles. The craft starts level, heading +x, its
+    lowest point ``run.drop_gap_m`` above the free surface."""
+
+    def __init__(self, config, *, materials: MaterialsParams | None = None):
+        rp = config.run
+        self.config = config
+        materials = materials or load(MaterialsParams, config.materials_file)
+        self.model = build_craft(config.craft, material_table(materials))
+        self.signs = _signs(self.model)
+        surface = config.rft.surface_z_m
+        self.start_state = initial_state(self.model.inertia,
+                                         x=(0.0, 0.0, surface + rp.drop_gap_m - self.model.lowest_point_m))
+        self.drives = CraftDrives(config.craft.drive, interval_s=config.rft.interval_s)
+        gravity = gravity_vector(rp.gravity_m_s2)
+        self.craft = CoupledCraft(lambda meshes: RftTerrain(config.rft, meshes, gravity), list(self.model.parts),
+                                  self.model.inertia, self.start_state, self.drives)
+        self.interval_s = self.craft.coupling_interval_s
+
+    def step(self) -> None:
+        self._advance(f"rft.interval_s (now {self.config.rft.interval_s})")
+
+    def terrain_counters(self) -> dict:
+        return dict(n_submerged_triangles=int(self.craft.terrain.n_submerged.sum()))
+
+    def run_info(self) -> dict:
+        return dict(terrain="rft", rft=self.config.rft.model_dump(mode="json"),
+                    terrain_wall_s=self.craft.terrain.wall_s)
 
 
 class StandSimulation(CraftSimulation):

@@ -31,12 +31,13 @@ from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, st
 from .config import Params, load
 from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
-from .craft_sim import BedSimulation, bed_at_gravity  # noqa: F401 (bed_at_gravity: public here too)
+from .craft_sim import bed_at_gravity, terrain_simulation  # noqa: F401 (bed_at_gravity: public here too)
 from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams
 from .drive.chain import check_rpm
 from .errors import TimestepError
+from .terrain.rft import RftParams
 
 log = logging.getLogger(__name__)
 
@@ -78,13 +79,36 @@ def parse_gravity(text: str) -> str | float:
 
 
 class RunConfig(Params):
-    """config/run_*.yaml: bed, craft and protocol of one run."""
+    """config/run_*.yaml: terrain, craft and protocol of one run. ``terrain: dem`` drives on
+    the DEM ``bed``; ``terrain: rft`` on the resistive-force half-space of ``rft``."""
 
     materials_file: str = "materials"
-    bed: BedParams
+    terrain: Literal["dem", "rft"] = "dem"
+    bed: BedParams | None = None
+    # rft_file: a calibrated medium (terrain.calibrate's output, e.g. rft_coarse) under the rft block
+    rft_file: str | None = None
+    rft: RftParams = Field(default_factory=RftParams)
     craft: CraftParams = Field(default_factory=CraftParams)
     run: RunParams = Field(default_factory=RunParams)
     cache_dir: str | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _medium_from_file(cls, data):
+        if isinstance(data, dict) and data.get("rft_file"):
+            from .config import deep_merge, load_yaml
+
+            medium = load_yaml(data["rft_file"]).get("rft")
+            if not isinstance(medium, dict):
+                raise ValueError(f"rft_file: {data['rft_file']} has no rft block")
+            data = {**data, "rft": deep_merge(medium, data.get("rft") or {})}
+        return data
+
+    @model_validator(mode="after")
+    def _bed_for_dem(self):
+        if self.terrain == "dem" and self.bed is None:
+            raise ValueError("bed: required when terrain is 'dem' (or set terrain: rft)")
+        return self
 
     def with_overrides(self, **run_fields) -> "RunConfig":
         """A copy with some ``run`` fields (or ``screw``) replaced, validated again."""
@@ -219,13 +243,13 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
     g = rp.gravity_m_s2
-    sim = BedSimulation(config, materials=materials, bed=bed, progress=progress)
+    sim = terrain_simulation(config, materials=materials, bed=bed, progress=progress)
     craft, model = sim.craft, sim.model
     pitch = screw_preset(config.craft.screw).pitch_m
     n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
-    log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s (%d DEM steps of %.3g s), "
+    log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s on terrain %s, "
              "%d particles", config.craft.screw, rp.rpm, g, rp.duration_s, n_intervals,
-             sim.interval_s, rp.coupling_steps, sim.dt_s, sim.n_particles)
+             sim.interval_s, config.terrain, sim.n_particles)
     rec = _Recorder()
     wall0 = last_log = time.perf_counter()
     next_command = rp.motor_start_s
@@ -243,14 +267,13 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
             failure = str(err)
             log.error("run stopped at t = %.4g s: %s; the series up to there are kept", sim.time_s, failure)
             break
-        s, dem = sim.sample(), craft.dem
+        s = sim.sample()
         rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation, velocity_m_s=s.velocity_m_s,
                 angular_velocity_rad_s=s.angular_velocity_rad_s, screw_rpm=s.screw_rpm,
                 screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
                 screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
                 grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=s.n_particles,
-                n_mesh_contacts=int((dem.slot_key >= 0).sum()), n_list_builds=dem.n_rebuilds,
-                wall_s=time.perf_counter() - wall0)
+                wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
         now = time.perf_counter()
         if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
             last_log = now
@@ -261,11 +284,10 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
     series = rec.arrays()
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
-    return _summarise(config, series, pitch, model, g, wall_s, sim.window,
-                      info=dict(failure=failure, dt_s=sim.dt_s, coupling_interval_s=sim.interval_s,
-                                n_particles_start=sim.n_particles_start, bed_file=str(sim.bed.path or ""),
-                                bed_stats=sim.bed.stats.as_dict(), git_revision=git_revision(),
-                                craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts]))
+    return _summarise(config, series, pitch, model, g, wall_s,
+                      info=dict(failure=failure, coupling_interval_s=sim.interval_s, git_revision=git_revision(),
+                                craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts],
+                                **sim.run_info()))
 
 
 def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: float,
@@ -294,7 +316,7 @@ def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: 
         yaw_rate_rad_s=float(np.polyfit(t[sel], series["yaw_rad"][sel], 1)[0]) if sel.sum() > 2 else float("nan"))
 
 
-def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResult:
+def _summarise(config, series, pitch, model, g, wall_s, info) -> RunResult:
     rp = config.run
     t = series["time_s"]
     x = series["position_m"]
@@ -306,7 +328,7 @@ def _summarise(config, series, pitch, model, g, wall_s, window, info) -> RunResu
         sinkage_m=float(x[0, 2] - x[-1, 2]),
         pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
         wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
-        n_particles_max=int(series["n_particles"].max()), window_shifts=window.shifts,
+        n_particles_max=int(series["n_particles"].max()), window_shifts=info.get("window_shifts", 0),
         failure=info.get("failure", ""),
     )
     return RunResult(config, series, summary, st, info)
@@ -321,7 +343,7 @@ def _pitch_angle(q) -> float:
 def format_summary(s: dict) -> str:
     v = s["steady_velocity_m_s"]
     lines = [f"{s['screw']} at {s['rpm']:g} rpm, g = {s['gravity_m_s2']:g} m/s^2, {s['duration_s']:.3g} s simulated "
-             f"in {s['wall_s']:.0f} s ({s['wall_s_per_sim_s']:.0f} s per simulated s)"]
+             f"in {s['wall_s']:.3g} s ({s['wall_s_per_sim_s']:.3g} s per simulated s)"]
     if s.get("failure"):
         lines.append(f"STOPPED EARLY: {s['failure']}")
     if s["steady_reached"]:

@@ -48,7 +48,7 @@ from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension
 
 from .config import Params, config_dir, validate
 from .craft.assembly import build_craft
-from .craft_sim import BedSimulation, CraftSample, CraftSimulation, StandSimulation
+from .craft_sim import CraftSample, CraftSimulation, StandSimulation, terrain_simulation
 from .dem.integrate import quat_matrix
 from .dem.params import MaterialsParams, material_table
 from .errors import ConfigError
@@ -237,8 +237,9 @@ class SimNode(Node):
 
             model = build_craft(cfg.craft, material_table(load(MaterialsParams, cfg.materials_file)))
             return StandSimulation(model, cfg.craft.drive)
-        self.get_logger().info(f"preparing the bed of {p.run_config} (cached after the first time)")
-        return BedSimulation(cfg)
+        if cfg.terrain == "dem":
+            self.get_logger().info(f"preparing the bed of {p.run_config} (cached after the first time)")
+        return terrain_simulation(cfg)
 
     def _open_recorder(self) -> McapRecorder:
         p = self.params
@@ -250,7 +251,7 @@ class SimNode(Node):
             "node_parameters": yaml.safe_dump(p.model_dump(mode="json"), sort_keys=False),
             "run_config": json.dumps(cfg.model_dump(mode="json")) if cfg is not None else "",
             "git_revision": git_revision(), "mocap_seed": str(p.mocap.seed),
-            "bed_seed": str(cfg.bed.seed) if cfg is not None else "",
+            "bed_seed": str(cfg.bed.seed) if cfg is not None and cfg.bed is not None else "",
             "simulation": p.simulation, "time_base": "simulation time (log_time = header stamps)",
         })
         for t in topics(p.tracker_name).values():

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.craft.coupling import CoupledCraft, CraftPart
+from screw_vehicle_sim.craft.coupling import CoupledCraft, CraftPart, dem_terrain
 from screw_vehicle_sim.craft.rigid_body import CraftInertia, initial_state
 from screw_vehicle_sim.dem.mesh import box_mesh
 from screw_vehicle_sim.dem.simulation import DemSimulation, box_planes
@@ -30,8 +30,8 @@ def _plate_on_grains(coupling_steps, mass=0.01):
         return DemSimulation(grains, t, params(gravity=(0, 0, -9.81)),
                              planes=box_planes((0, 0, 0), (side, side, 1), 1), meshes=meshes)
 
-    craft = CoupledCraft(dem, [CraftPart("plate", box_mesh(size), material=1)], inertia, state,
-                         motor_torque=lambda t, phi, phidot: np.zeros(0), coupling_steps=coupling_steps)
+    craft = CoupledCraft(dem_terrain(dem, coupling_steps), [CraftPart("plate", box_mesh(size), material=1)],
+                         inertia, state, motor_torque=lambda t, phi, phidot: np.zeros(0))
     return craft
 
 
@@ -43,7 +43,7 @@ def test_craft_at_rest_carries_its_weight_on_the_grains(coupling_steps):
     assert craft.last_wrench[2] == pytest.approx(weight, rel=0.02)
     assert abs(craft.state.v[2]) < 1e-3
     # and the grains under it are at rest too: their contact forces balance their weight
-    p = craft.dem.particles
+    p = craft.terrain.dem.particles
     assert p.f[:, 2].sum() == pytest.approx(p.mass.sum() * 9.81, rel=0.02)
 
 
@@ -68,7 +68,7 @@ def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
         return DemSimulation(far, mats, DemParams(timestep_s=1e-3, gravity_m_s2=(0, 0, 0)), meshes=meshes)
 
     drives = CraftDrives(CraftParams().drive, interval_s=1e-3, record=True)
-    craft = CoupledCraft(dem, model.parts, model.inertia, state, drives, coupling_steps=1)
+    craft = CoupledCraft(dem_terrain(dem, 1), model.parts, model.inertia, state, drives)
     assert craft.coupling_interval_s == drives.interval_s
     rpm = 60.0
     signs = [m.forward_spin_sign for m in model.mounts]

@@ -40,9 +40,9 @@ def ctx():
 class Harness:
     """The node plus a probe node that commands it and listens to every topic it publishes."""
 
-    def __init__(self, ctx, tmp_path, simulation=None, **params):
+    def __init__(self, ctx, tmp_path, **params):
         params = {"simulation": "stand", "record_path": str(tmp_path / "run.mcap"), **params}
-        self.node = SimNode(simulation=simulation, context=ctx,
+        self.node = SimNode(context=ctx,
                             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.probe = rclpy.create_node("probe", context=ctx)
         self.got = defaultdict(list)

@@ -1,11 +1,18 @@
-"""Two-way coupling of the craft's multi-body model with the DEM, as EDEM + Adams do it.
+"""Two-way coupling of the craft's multi-body model with a terrain, as EDEM + Adams do it.
 
-Every ``coupling_steps`` DEM steps (the coupling interval):
-  1. the DEM advances with the craft's meshes moving rigidly at the twist of the last
-     rigid-body state (kinematic meshes), and the particles' wrench on every mesh is
-     averaged over the interval (an impulse-consistent mean, not a last sample);
+Every coupling interval:
+  1. the terrain takes the craft's meshes at their poses and twists (``Terrain.advance``) and
+     returns the wrench on every mesh over the interval. The DEM terrain (``DemTerrain``)
+     advances ``coupling_steps`` DEM steps with the meshes moving rigidly at the twist of the
+     last rigid-body state (kinematic meshes) and averages the particles' wrench over them (an
+     impulse-consistent mean, not a last sample); the RFT terrain (``terrain.rft``) evaluates
+     its tractions once and also returns their damping matrix (-d wrench / d twist) per mesh;
   2. the rigid-body step (``rigid_body.step``) takes that mean wrench, the motors' torques
-     and gravity over the interval;
+     and gravity over the interval. Where the terrain gives a damping matrix ``C`` (RFT: a
+     stiff, nearly rate-independent resistance), the wrench is first made linearly implicit:
+     in the generalised velocities u = (v, omega, phidot) with mass matrix M, the change
+     ``du`` solves (M + h C) du = h Q(u), and the terrain's part of Q is replaced by the one that
+     gives ``du``: stable at millisecond intervals, exact in a steady state (du = 0);
   3. the meshes are put at the new poses with the new twists.
 This is the explicit staggered scheme of a co-simulation; the interval must stay well below
 the craft's own time scales (sinking, spin-up), which a test checks by halving it.
@@ -13,11 +20,11 @@ the craft's own time scales (sinking, spin-up), which a test checks by halving i
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 
-from ..dem.integrate import quat_matrix, quat_multiply
+from ..dem.integrate import cross3, quat_matrix, quat_multiply
 from ..dem.mesh import MeshBody, MeshGeometry
 from ..dem.simulation import DemSimulation
 from . import rigid_body as rb
@@ -44,77 +51,127 @@ def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
     else:
         frame_x, frame_q, frame_v, frame_w = rb.joint_pose(state, inertia, part.rotor)
     arm = quat_matrix(frame_q) @ np.asarray(part.position_m, float)
-    return (frame_x + arm, quat_multiply(frame_q, part.orientation), frame_v + np.cross(frame_w, arm),
+    return (frame_x + arm, quat_multiply(frame_q, part.orientation), frame_v + cross3(frame_w, arm),
             np.asarray(frame_w, float).copy())
+
+
+class Terrain(Protocol):
+    """What the coupling needs of a terrain."""
+
+    interval_s: float  # the coupling interval [s]
+    gravity: np.ndarray  # (3,) [m/s^2]
+
+    def advance(self, meshes: list[MeshBody]) -> tuple[np.ndarray, np.ndarray | None]:
+        """Advance one interval: the mean force and torque (n, 6) of the terrain on every mesh,
+        torque about the mesh's position at the start of the interval, and its damping matrix
+        -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular velocity), or None."""
+
+
+class DemTerrain:
+    """The DEM bed as a terrain: ``coupling_steps`` DEM steps per interval."""
+
+    def __init__(self, dem: DemSimulation, coupling_steps: int = 10):
+        if coupling_steps < 1:
+            raise ValueError(f"coupling_steps must be >= 1, got {coupling_steps}")
+        self.dem = dem
+        self.coupling_steps = coupling_steps
+        self.interval_s = coupling_steps * dem.dt
+        self.gravity = dem.gravity
+
+    def advance(self, meshes):
+        start = np.array([m.position for m in meshes]).reshape(-1, 3)
+        total = np.zeros((len(meshes), 6))
+        for _ in range(self.coupling_steps):
+            self.dem.step(1)
+            w = self.dem.mesh_wrench  # force, torque about each mesh's position now
+            arm = np.array([m.position for m in meshes]).reshape(-1, 3) - start
+            total[:, :3] += w[:, :3]
+            total[:, 3:] += w[:, 3:] + np.cross(arm, w[:, :3])
+        return total / self.coupling_steps, None
+
+
+def dem_terrain(dem_factory: Callable[[list[MeshBody]], DemSimulation], coupling_steps: int = 10):
+    """A terrain factory for ``CoupledCraft`` from a DEM factory."""
+    return lambda meshes: DemTerrain(dem_factory(meshes), coupling_steps)
 
 
 MotorTorque = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
 class CoupledCraft:
-    """The DEM bed and the craft, advanced together by ``step()``.
+    """A terrain and the craft, advanced together by ``step()``.
 
-    ``motor_torque(time_s, phi, phidot) -> (k,)`` gives each motor's torque on its rotor [N m]
-    over the coming interval (the drive chain adapter).
+    ``terrain_factory(meshes) -> Terrain`` builds the terrain around the craft's meshes (for the
+    DEM: ``dem_terrain``). ``motor_torque(time_s, phi, phidot) -> (k,)`` gives each motor's
+    torque on its rotor [N m] over the coming interval (the drive chain adapter).
     """
 
-    def __init__(self, dem_factory: Callable[[list[MeshBody]], DemSimulation], parts: list[CraftPart],
-                 inertia: rb.CraftInertia, state: rb.CraftState, motor_torque: MotorTorque,
-                 coupling_steps: int = 10):
-        if coupling_steps < 1:
-            raise ValueError(f"coupling_steps must be >= 1, got {coupling_steps}")
+    def __init__(self, terrain_factory: Callable[[list[MeshBody]], Terrain], parts: list[CraftPart],
+                 inertia: rb.CraftInertia, state: rb.CraftState, motor_torque: MotorTorque):
         self.parts = list(parts)
         self.inertia = inertia
         self.state = state
         self.motor_torque = motor_torque
-        self.coupling_steps = coupling_steps
         self.meshes = [MeshBody(p.geometry, p.material, mass_kg=inertia.mass_kg, kinematic=True)
                        for p in self.parts]
         self._place_meshes()
-        self.dem = dem_factory(self.meshes)
+        self.terrain = terrain_factory(self.meshes)
         self.last_wrench = np.zeros(6)
-        self.last_part_force = np.zeros((len(self.parts), 3))  # mean grain force on each part [N]
+        self.last_part_force = np.zeros((len(self.parts), 3))  # mean terrain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
         self.last_motor_torque = np.zeros(len(inertia.rotors))
 
     @property
     def coupling_interval_s(self) -> float:
-        return self.coupling_steps * self.dem.dt
+        return self.terrain.interval_s
 
     def _place_meshes(self):
         for part, mesh in zip(self.parts, self.meshes):
             mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = \
                 part_pose(part, self.state, self.inertia)
 
-    def _mean_wrench(self):
-        """Step the DEM one interval; mean force, torque about the craft's centre of mass
-        and axial torque on each rotor, exerted by the particles."""
-        n_mesh = len(self.meshes)
-        force, torque, own = np.zeros((n_mesh, 3)), np.zeros((n_mesh, 3)), np.zeros((n_mesh, 3))
-        for _ in range(self.coupling_steps):
-            self.dem.step(1)
-            w = self.dem.mesh_wrench  # force, torque about each mesh's own position
-            arm = np.array([m.position for m in self.meshes]) - self.state.x
-            force += w[:, :3]
-            own += w[:, 3:]
-            torque += np.cross(arm, w[:, :3])
-        n = self.coupling_steps
+    def _twist_maps(self) -> np.ndarray:
+        """(n_parts, 6, 6 + k): each mesh's twist (velocity at its position, angular velocity)
+        from the generalised velocities (v, omega, phidot)."""
+        k = len(self.inertia.rotors)
         R = quat_matrix(self.state.q)
-        rotor = np.zeros(len(self.inertia.rotors))
-        for k, part in enumerate(self.parts):
-            if part.rotor is not None:  # a rotor mesh's position is on its axis
-                rotor[part.rotor] += own[k] @ (R @ np.asarray(self.inertia.rotors[part.rotor].axis, float))
-        self.last_part_force = force / n
-        return force.sum(axis=0) / n, (own + torque).sum(axis=0) / n, rotor / n
+        T = np.zeros((len(self.parts), 6, 6 + k))
+        for i, (part, mesh) in enumerate(zip(self.parts, self.meshes)):
+            rx, ry, rz = np.asarray(mesh.position) - self.state.x
+            T[i, :3, :3] = np.eye(3)
+            T[i, :3, 3:6] = -np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
+            T[i, 3:, 3:6] = np.eye(3)
+            if part.rotor is not None:  # a rotor mesh's position is on its axis: spin adds no velocity there
+                T[i, 3:, 6 + part.rotor] = R @ np.asarray(self.inertia.rotors[part.rotor].axis, float)
+        return T
+
+    def _terrain_load(self, motor):
+        """One terrain interval: force, torque about the craft's centre of mass and the axial
+        torque on each rotor (the mean of the interval; made linearly implicit where the terrain
+        gives a damping matrix, module doc)."""
+        wrench, damping = self.terrain.advance(self.meshes)
+        T = self._twist_maps()
+        # generalised forces of the terrain: (force, torque about the centre of mass, rotor torques)
+        q_terrain = np.einsum("nij,ni->j", T, wrench)
+        if damping is not None:
+            C = np.einsum("nai,nab,nbj->ij", T, damping, T)
+            M = rb.mass_matrix(self.state, self.inertia)
+            q_other = np.concatenate([self.inertia.mass_kg * np.asarray(self.terrain.gravity, float), np.zeros(3),
+                                      motor])
+            h = self.terrain.interval_s
+            du = np.linalg.solve(M + h * C, h * (q_terrain + q_other))
+            q_terrain = q_terrain - C @ du
+        self.last_part_force = wrench[:, :3]
+        return q_terrain[:3], q_terrain[3:6], q_terrain[6:]
 
     def step(self, n_intervals: int = 1) -> None:
         """Advance ``n_intervals`` coupling intervals."""
         for _ in range(n_intervals):
             t0 = self.state.time_s
             motor = np.asarray(self.motor_torque(t0, self.state.phi, self.state.phidot), float)
-            force, torque, rotor = self._mean_wrench()
+            force, torque, rotor = self._terrain_load(motor)
             self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, force, torque, rotor,
-                                 motor, self.dem.gravity)
+                                 motor, self.terrain.gravity)
             self.last_wrench = np.concatenate([force, torque])
             self.last_rotor_torque = rotor
             self.last_motor_torque = motor

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..dem.integrate import quat_advance, quat_matrix, quat_multiply
+from ..dem.integrate import cross3, quat_advance, quat_matrix, quat_multiply
 
 
 @dataclass(frozen=True)
@@ -151,13 +151,29 @@ def joint_pose(state: CraftState, inertia: CraftInertia, k: int):
     R = quat_matrix(state.q)
     arm = R @ np.asarray(r.position_m, float)
     pos = state.x + arm
-    vel = state.v + np.cross(state.omega, arm)
+    vel = state.v + cross3(state.omega, arm)
     axis_b = np.asarray(r.axis, float)
     half = 0.5 * state.phi[k]
     spin = np.concatenate([[np.cos(half)], np.sin(half) * axis_b])  # body-frame rotation about the axis
     quat = quat_multiply(state.q, spin)
     ang = state.omega + state.phidot[k] * (R @ axis_b)
     return pos, quat, vel, ang
+
+
+def mass_matrix(state: CraftState, inertia: CraftInertia) -> np.ndarray:
+    """The (6 + k) square matrix M of KE = 1/2 u^T M u in u = (v, omega, phidot) (module doc):
+    M u = (momentum, H, s)."""
+    R = quat_matrix(state.q)
+    a = _axes_world(R, inertia)
+    J, JG = _rotor_inertias(inertia)
+    k = len(J)
+    M = np.zeros((6 + k, 6 + k))
+    M[:3, :3] = inertia.mass_kg * np.eye(3)
+    M[3:6, 3:6] = R @ inertia.inertia_body_kg_m2 @ R.T
+    M[3:6, 6:] = (J[:, None] * a).T
+    M[6:, 3:6] = J[:, None] * a
+    M[6:, 6:] = np.diag(JG)
+    return M
 
 
 def kinetic_energy(state: CraftState, inertia: CraftInertia) -> float:

@@ -168,6 +168,13 @@ def quat_matrix(q) -> np.ndarray:
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
+def cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors (numpy's cross costs ~50 us a call in the per-interval craft code)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def quat_multiply(a, b) -> np.ndarray:
     """Hamilton product a * b (rotate by b, then by a)."""
     w1, x1, y1, z1 = a

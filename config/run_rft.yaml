@@ -1,0 +1,18 @@
+# The craft on the resistive-force terrain (screw_vehicle_sim/terrain/rft.py): the same craft,
+# drive chain and protocol as run_coarse / run_paper, with the DEM bed replaced by a half-space
+# of glass beads whose resistance follows granular RFT. The medium is the one calibrated on the
+# coarse DEM's grains (rft_coarse.yaml), so the two terrains can be compared run for run
+# (docs/rft.md). A 2.5 s run takes about 2 s on one core (python -m screw_vehicle_sim.bench rft).
+materials_file: materials
+terrain: rft
+rft_file: rft_coarse
+rft:
+  interval_s: 0.002             # halving it changes the steady velocity by 0.3 % (docs/rft.md)
+craft:
+  screw: P6
+run:
+  rpm: 60
+  duration_s: 2.5
+  gravity: earth
+  steady:
+    tolerance: 0.1

@@ -1,0 +1,176 @@
+"""The resistive-force terrain: plate laws, gravity scaling, a craft carried and driven on it."""
+import math
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.dem.mesh import MeshBody, box_mesh
+from screw_vehicle_sim.runs import load_run_config, run
+from screw_vehicle_sim.terrain.rft import RftParams, RftTerrain, generic_alpha
+
+RHO, G = 1500.0, 9.81
+
+
+def _plate_load(params, extents, centre_z, velocity, gravity=G):
+    mesh = MeshBody(box_mesh(extents), material=0, position=np.array([0.0, 0.0, centre_z]),
+                    velocity=np.asarray(velocity, float))
+    terrain = RftTerrain(params, [mesh], (0.0, 0.0, -gravity))
+    wrench, damping = terrain.loads([mesh])
+    return wrench[0], damping[0]
+
+
+def test_generic_coefficients_are_normalised_to_vertical_penetration():
+    ax, az = generic_alpha(0.0, math.pi / 2)
+    assert az == pytest.approx(1.0, abs=1e-12) and ax == pytest.approx(0.0, abs=1e-12)
+    # a vertical plate dragged horizontally: Li et al.'s 0.37 of the vertical value, a small lift
+    ax, az = generic_alpha(math.pi / 2, 0.0)
+    assert ax == pytest.approx(0.370, abs=1e-9) and az == pytest.approx(0.037, abs=1e-9)
+    # pulling out is easier than pushing in
+    assert generic_alpha(0.0, -math.pi / 2)[1] == pytest.approx(-0.25, abs=1e-9)
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.3])
+def test_plate_pushed_down_follows_the_depth_linear_law(friction):
+    """Horizontal plate (side 40 mm, 4 mm thick) pushed down at 20 mm/s: the bottom face carries
+    xi rho g A d_bottom, the sides friction mu K rho g A_side d_centre: linear in depth."""
+    p = RftParams(penetration_coefficient=25.0, friction=friction, lateral_pressure_k=0.5, bulk_density_kg_m3=RHO)
+    side, thick = 0.04, 0.004
+    depths = np.array([0.01, 0.02, 0.03, 0.05])
+    fz = np.array([_plate_load(p, (side, side, thick), -d, (0, 0, -0.02))[0][2] for d in depths])
+    expected = (p.penetration_coefficient * side**2 * (depths + thick / 2)
+                + friction * p.lateral_pressure_k * 4 * side * thick * depths) * RHO * G
+    np.testing.assert_allclose(fz, expected, rtol=1e-9)
+    slope = np.polyfit(depths, fz, 1)[0]
+    assert slope == pytest.approx((p.penetration_coefficient * side**2 + friction * 0.5 * 4 * side * thick) * RHO * G,
+                                  rel=1e-9)
+
+
+def test_vertical_plate_dragged_horizontally_follows_the_depth_linear_law():
+    """A vertical plate (normal +x) dragged along +x: resisted by drag_factor * 0.37 xi rho g A d,
+    lifted by 0.037 xi rho g A d (no friction here, so only the leading face acts)."""
+    p = RftParams(penetration_coefficient=25.0, drag_factor=1.3, friction=0.0, bulk_density_kg_m3=RHO)
+    w, h, thick = 0.04, 0.03, 0.004
+    for d in (0.03, 0.05, 0.08):
+        f = _plate_load(p, (thick, w, h), -d, (0.02, 0, 0))[0]
+        sigma = p.penetration_coefficient * RHO * G * w * h * d
+        assert f[0] == pytest.approx(-1.3 * 0.370 * sigma, rel=1e-9)
+        assert f[2] == pytest.approx(0.037 * sigma, rel=1e-9)
+        assert abs(f[1]) < 1e-9 * sigma
+
+
+def test_above_the_surface_and_at_rest_nothing_and_forces_resist_motion():
+    p = RftParams(bulk_density_kg_m3=RHO)
+    f, _ = _plate_load(p, (0.04, 0.04, 0.004), 0.01, (0.0, 0.0, -0.02))
+    assert np.all(f == 0.0)
+    f, damping = _plate_load(p, (0.04, 0.04, 0.004), -0.02, (0.0, 0.0, 0.0))
+    assert np.all(f == 0.0) and damping[2, 2] > 0  # stateless: no force at rest, but it will resist
+    rng = np.random.default_rng(3)
+    for _ in range(20):  # dissipative: the force never does positive work on a translating body
+        v = rng.normal(size=3) * 0.05
+        f, _ = _plate_load(p, (0.03, 0.02, 0.01), -0.03, v)
+        assert f[:3] @ v <= 1e-12
+
+
+def test_forces_scale_linearly_with_gravity_at_scaled_speed():
+    """The scaling laws' premise: at g' = q g and speeds x sqrt(q) every force is x q exactly
+    (the regularisation speed scales as sqrt(g) too). The inertial term keeps it (rho v^2 goes
+    as q too: Froude similarity) but makes the force depend on speed at a given g."""
+    from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
+    from screw_vehicle_sim.craft.coupling import part_pose
+    from screw_vehicle_sim.craft.rigid_body import initial_state
+    from screw_vehicle_sim.config import load
+    from screw_vehicle_sim.dem.params import MaterialsParams, material_table
+
+    model = build_craft(CraftParams(), material_table(load(MaterialsParams, "materials")))
+    q = 1.0 / 6.0
+
+    def loads(g, speed_scale, params):
+        st = initial_state(model.inertia, x=(0.0, 0.0, -0.01), q=(0.999, 0.0, 0.03, 0.01),
+                           v=np.array([0.04, 0.002, -0.005]) * speed_scale,
+                           omega=np.array([0.01, 0.05, 0.02]) * speed_scale, phidot=np.array([6.3, -6.3]) * speed_scale)
+        meshes = []
+        for part in model.parts:
+            x, o, v, w = part_pose(part, st, model.inertia)
+            meshes.append(MeshBody(part.geometry, 0, position=x, orientation=o, velocity=v, angular_velocity=w))
+        return RftTerrain(params, meshes, (0.0, 0.0, -g)).loads(meshes)[0]
+
+    p = RftParams()
+    earth, moon = loads(G, 1.0, p), loads(q * G, math.sqrt(q), p)
+    assert np.abs(earth).max() > 1.0  # the screws are in the grains
+    np.testing.assert_allclose(moon, q * earth, rtol=1e-9, atol=1e-12 * np.abs(earth).max())
+    inertial = p.model_copy(update={"inertial_coefficient": 1.0})
+    fast, moon = loads(G, 10.0, inertial), loads(q * G, 10.0 * math.sqrt(q), inertial)
+    np.testing.assert_allclose(moon, q * fast, rtol=1e-9, atol=1e-12 * np.abs(fast).max())
+    # at 10 x the speed (screw surfaces at 1.6 m/s) the rate-dependent part shows (> 1 %)
+    quasi_static = loads(G, 10.0, p)
+    assert np.abs(fast - quasi_static).max() > 0.01 * np.abs(quasi_static).max()
+
+
+def _rft_run(**run):
+    cfg = load_run_config("run_rft", {"run": run})
+    return run_and_check(cfg)
+
+
+def run_and_check(cfg):
+    r = run(cfg, progress=False)
+    assert not r.summary["failure"]
+    return r
+
+
+def test_craft_at_rest_on_rft_carries_its_weight():
+    """Dropped on the half-space with the motors held at 0 rpm: the terrain's vertical force
+    equals the weight within 2 % and the craft has stopped sinking (creep < 0.5 mm/s)."""
+    r = _rft_run(rpm=0.0, duration_s=1.5)
+    s = r.series
+    late = s["time_s"] > 1.0
+    weight = r.info["craft_mass_kg"] * G
+    assert s["grain_force_n"][late, 2].mean() == pytest.approx(weight, rel=0.02)
+    assert abs(s["velocity_m_s"][late, 2].mean()) < 5e-4
+    assert r.summary["sinkage_m"] > 0.0
+
+
+def test_rft_scaling_law_velocity_scales_with_sqrt_g_at_scaled_rpm():
+    """V' = q^1/2 V at omega' = q^1/2 omega (lunar q = 1/6; run time x q^-1/2): for a
+    rate-independent terrain the laws hold exactly at constant slip, so the travel ratio
+    (velocity over no-slip velocity at the screws' actual rpm) agrees to 1 %; the craft moves
+    forward with slip between 0 and 1."""
+    q = 1.62 / 9.81
+    earth = _rft_run(rpm=60.0, duration_s=2.5, gravity="earth").summary
+    moon = _rft_run(rpm=60.0 * math.sqrt(q), duration_s=2.5 / math.sqrt(q), gravity="moon").summary
+    for s in (earth, moon):
+        assert s["steady_reached"], s["steady_note"]
+        assert 0.0 < s["slip"] < 1.0
+
+    def actual_ratio(s):
+        rpm = float(np.mean(s["steady_screw_rpm"]))
+        return s["steady_velocity_m_s"] / (rpm / 60.0 * 0.06)
+
+    assert actual_ratio(moon) == pytest.approx(actual_ratio(earth), rel=0.01)
+    assert moon["steady_velocity_m_s"] == pytest.approx(math.sqrt(q) * earth["steady_velocity_m_s"], rel=0.02)
+
+
+def test_calibration_fit_recovers_known_coefficients_from_noisy_intrusion_records():
+    """The fit of terrain.calibrate on records made by RFT itself with known coefficients and 3 %
+    force noise: both coefficients come back within 3 standard errors and 5 %."""
+    from screw_vehicle_sim.terrain.calibrate import IntrusionRecord, fit_rft, rft_prediction
+
+    truth = RftParams(penetration_coefficient=31.0, drag_factor=1.6, bulk_density_kg_m3=RHO)
+    rng = np.random.default_rng(7)
+    depth = np.linspace(0.0, 0.035, 60)
+    pen = np.column_stack([np.zeros(60), np.zeros(60), 0.002 - depth])
+    drag_x = np.linspace(0.0, 0.05, 60)
+    drag = np.column_stack([drag_x, np.zeros(60), np.full(60, -0.02)])
+    records = []
+    for name, ext, pos, vel in (("penetration", (0.048, 0.048, 0.005), pen, (0, 0, -0.02)),
+                                ("drag", (0.005, 0.048, 0.028), drag, (0.02, 0, 0))):
+        v = np.tile(vel, (60, 1)).astype(float)
+        rec = IntrusionRecord(name, ext, pos, v, np.zeros((60, 3)), np.ones(60, bool))
+        clean = rft_prediction(truth, rec, G)
+        rec.force_n = clean + 0.03 * np.abs(clean).max() * rng.normal(size=clean.shape)
+        records.append(rec)
+    cal = fit_rft(records, RftParams(penetration_coefficient=10.0, drag_factor=1.0, bulk_density_kg_m3=RHO), G)
+    for name, true in (("penetration_coefficient", 31.0), ("drag_factor", 1.6)):
+        got = getattr(cal.params, name)
+        assert got == pytest.approx(true, rel=0.05)
+        assert abs(got - true) < 3 * cal.stderr[name] + 1e-9
+    assert all(v < 0.1 for v in cal.relative_rms.values())
