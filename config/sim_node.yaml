@@ -2,8 +2,8 @@
 # Field meanings, types and allowed ranges: screw_vehicle_sim/sim_node.py, SimNodeParams.
 sim_node:
   ros__parameters:
-    simulation: bed            # bed: the craft on the DEM bed; stand: on a test stand, screws in air (fast)
-    run_config: run_coarse     # config/<name>.yaml: bed, craft, coupling (its run.rpm is not used)
+    simulation: bed            # bed: the craft on run_config's terrain (DEM bed or RFT); stand: on a test stand, screws in air
+    run_config: run_coarse     # config/<name>.yaml: terrain (run_coarse: DEM, run_rft: RFT), craft, coupling (its run.rpm is not used)
     screw: ""                  # P4 / P6 / P8; "" keeps the run config's
     gravity: ""                # earth / moon / ceres / a value in m/s^2; "" keeps the run config's
     real_time: false           # pace to wall time; the coarse bed runs at ~1/150 of real time, the stand far faster

@@ -137,11 +137,11 @@ def report(out: Path) -> str:
         if not r["steady_reached"]:
             lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
                          f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
-                         f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.0f} |")
+                         f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
             continue
         lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
                      f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
-                     f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.0f} |")
+                     f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
     text = ["## Runs", "", *lines, ""]
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
     fits = {}

@@ -329,7 +329,7 @@ class SimNode(Node):
             if time.monotonic() - wall_start > 0.01:
                 break
         if real_time:
-            lag = (time.monotonic() - self._pace0[0]) - (self.sim.time_s - self._pace0[1])
+            lag = self.lag_s
             if lag > 1.0 and not self._behind_warned:
                 self._behind_warned = True
                 self.get_logger().warning(f"cannot keep up with real time: {lag:.1f} s behind; the model runs at "
@@ -437,6 +437,12 @@ class SimNode(Node):
         tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in w_body)
         return msg
 
+    @property
+    def lag_s(self) -> float:
+        """How far simulation time is behind wall time since pacing began [s] (real_time only;
+        negative: ahead, by at most one tick)."""
+        return (time.monotonic() - self._pace0[0]) - (self.sim.time_s - self._pace0[1])
+
     def _rtf(self) -> float:
         wall = time.monotonic() - self._wall0
         return (self.sim.time_s - self._sim0) / wall if wall > 0 else float("nan")
@@ -452,7 +458,9 @@ class SimNode(Node):
                                   name="screw_vehicle_sim: simulation", hardware_id="screw_vehicle_sim",
                                   message="behind real time" if behind else "running")
         values = {"simulation": self.params.simulation, "sim_time_s": f"{self.sim.time_s:.6f}",
-                  "real_time_factor": f"{rtf:.4g}", "step_rate_hz": f"{(self.steps - steps0) / dt_wall:.4g}",
+                  "real_time_factor": f"{rtf:.4g}",
+                  **({"lag_s": f"{self.lag_s:.3f}"} if self.get_parameter("real_time").value else {}),
+                  "step_rate_hz": f"{(self.steps - steps0) / dt_wall:.4g}",
                   "step_s": f"{self.sim.interval_s:.4g}", "particles": str(self.sim.n_particles),
                   "commands_received": str(self.commands_received), "commands_applied": str(self.commands_applied),
                   **{k: str(v) for k, v in sorted(self.counters.items())}}

@@ -29,31 +29,39 @@ def test_generic_coefficients_are_normalised_to_vertical_penetration():
     assert generic_alpha(0.0, -math.pi / 2)[1] == pytest.approx(-0.25, abs=1e-9)
 
 
+def calibrated(**update) -> RftParams:
+    """The medium of run_rft (config/rft_coarse.yaml, fitted to DEM plate intrusion)."""
+    return load_run_config("run_rft").rft.model_copy(update=update)
+
+
 @pytest.mark.parametrize("friction", [0.0, 0.3])
 def test_plate_pushed_down_follows_the_depth_linear_law(friction):
-    """Horizontal plate (side 40 mm, 4 mm thick) pushed down at 20 mm/s: the bottom face carries
-    xi rho g A d_bottom, the sides friction mu K rho g A_side d_centre: linear in depth."""
-    p = RftParams(penetration_coefficient=25.0, friction=friction, lateral_pressure_k=0.5, bulk_density_kg_m3=RHO)
+    """Horizontal plate (side 40 mm, 4 mm thick) pushed down at 20 mm/s in the calibrated medium:
+    the bottom face carries xi rho g A d_bottom, the sides friction mu K rho g A_side d_centre:
+    linear in depth."""
+    p = calibrated(friction=friction, lateral_pressure_k=0.5)
+    rho = p.bulk_density_kg_m3
     side, thick = 0.04, 0.004
     depths = np.array([0.01, 0.02, 0.03, 0.05])
     fz = np.array([_plate_load(p, (side, side, thick), -d, (0, 0, -0.02))[0][2] for d in depths])
     expected = (p.penetration_coefficient * side**2 * (depths + thick / 2)
-                + friction * p.lateral_pressure_k * 4 * side * thick * depths) * RHO * G
+                + friction * p.lateral_pressure_k * 4 * side * thick * depths) * rho * G
     np.testing.assert_allclose(fz, expected, rtol=1e-9)
     slope = np.polyfit(depths, fz, 1)[0]
-    assert slope == pytest.approx((p.penetration_coefficient * side**2 + friction * 0.5 * 4 * side * thick) * RHO * G,
+    assert slope == pytest.approx((p.penetration_coefficient * side**2 + friction * 0.5 * 4 * side * thick) * rho * G,
                                   rel=1e-9)
 
 
 def test_vertical_plate_dragged_horizontally_follows_the_depth_linear_law():
-    """A vertical plate (normal +x) dragged along +x: resisted by drag_factor * 0.37 xi rho g A d,
-    lifted by 0.037 xi rho g A d (no friction here, so only the leading face acts)."""
-    p = RftParams(penetration_coefficient=25.0, drag_factor=1.3, friction=0.0, bulk_density_kg_m3=RHO)
+    """A vertical plate (normal +x) dragged along +x in the calibrated medium: resisted by
+    drag_factor * 0.37 xi rho g A d, lifted by 0.037 xi rho g A d (no friction here, so only the
+    leading face acts)."""
+    p = calibrated(friction=0.0)
     w, h, thick = 0.04, 0.03, 0.004
     for d in (0.03, 0.05, 0.08):
         f = _plate_load(p, (thick, w, h), -d, (0.02, 0, 0))[0]
-        sigma = p.penetration_coefficient * RHO * G * w * h * d
-        assert f[0] == pytest.approx(-1.3 * 0.370 * sigma, rel=1e-9)
+        sigma = p.penetration_coefficient * p.bulk_density_kg_m3 * G * w * h * d
+        assert f[0] == pytest.approx(-p.drag_factor * 0.370 * sigma, rel=1e-9)
         assert f[2] == pytest.approx(0.037 * sigma, rel=1e-9)
         assert abs(f[1]) < 1e-9 * sigma
 
@@ -174,3 +182,16 @@ def test_calibration_fit_recovers_known_coefficients_from_noisy_intrusion_record
         assert got == pytest.approx(true, rel=0.05)
         assert abs(got - true) < 3 * cal.stderr[name] + 1e-9
     assert all(v < 0.1 for v in cal.relative_rms.values())
+
+
+def test_bad_rft_configuration_names_the_field_and_range():
+    from screw_vehicle_sim.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="penetration_coefficient"):
+        load_run_config("run_rft", {"rft": {"penetration_coefficient": -1.0}})
+    with pytest.raises(ConfigError, match="interval_s"):
+        load_run_config("run_rft", {"rft": {"interval_s": 0.5}})
+    with pytest.raises(ConfigError, match="bed"):
+        load_run_config("run_rft", {"terrain": "dem"})
+    with pytest.raises(ConfigError, match="rft_file"):
+        load_run_config("run_rft", {"rft_file": "materials"})

@@ -40,7 +40,8 @@ def ctx():
 class Harness:
     """The node plus a probe node that commands it and listens to every topic it publishes."""
 
-    def __init__(self, ctx, tmp_path, **params):
+    def __init__(self, ctx, tmp_path, listen=None, **params):
+        """``listen``: the output roles the probe subscribes to (default: all)."""
         params = {"simulation": "stand", "record_path": str(tmp_path / "run.mcap"), **params}
         self.node = SimNode(context=ctx,
                             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
@@ -48,7 +49,7 @@ class Harness:
         self.got = defaultdict(list)
         subs = []
         for role, t in self.node.topics.items():
-            if t.direction == "out":
+            if t.direction == "out" and (listen is None or role in listen):
                 best_effort = t.qos.reliability == ReliabilityPolicy.BEST_EFFORT
                 qos = qos_profile_sensor_data if best_effort else QoSProfile(depth=10000)
                 subs.append(self.probe.create_subscription(t.type, t.name, self.got[role].append, qos))
@@ -417,3 +418,28 @@ def test_the_interface_table_lists_every_topic_with_its_type():
     for role, topic in roles.items():  # the analysis' mapping names topics the node publishes
         names = topic if isinstance(topic, list) else [topic]
         assert all(n.lstrip("/") in {t.name.lstrip("/") for t in topics("screw_craft").values()} for n in names), role
+
+
+def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, tmp_path):
+    """The node on the fast terrain (run_rft), paced to wall time: once it has caught up with
+    its start (compilation), it keeps within 10 % of real time over 3 s, and the craft,
+    commanded to 60 rpm, drives forward on its ground truth."""
+    h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=True)
+    try:
+        end = time.monotonic() + 30.0
+        while (h.t < 0.5 or h.node.lag_s > 0.05) and time.monotonic() < end:  # caught up with its start
+            h.run_until(h.t + 0.1, command=(60.0, 60.0))
+        w0, t0 = time.monotonic(), h.t
+        h.run_until(t0 + 3.0, command=(60.0, 60.0))
+        rtf = (h.t - t0) / (time.monotonic() - w0)
+        print(f"\nnode on RFT paced to real time: real-time factor {rtf:.3f} (model alone: bench rft)")
+        assert 0.9 < rtf < 1.1
+        h.drain()
+        odom = h.got["ground_truth"]
+        x = np.array([m.pose.pose.position.x for m in odom])
+        t = np.array([_stamp_s(m) for m in odom])
+        late = t > t[-1] - 2.0
+        v = np.polyfit(t[late], x[late], 1)[0]
+        assert 0.2 * 0.06 < v < 0.06  # forward, slower than the no-slip 60 mm/s
+    finally:
+        h.close()

@@ -55,16 +55,26 @@ def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
             np.asarray(frame_w, float).copy())
 
 
+@dataclass
+class TerrainLoad:
+    """A terrain's answer for one interval: the mean force and torque (n, 6) on every mesh,
+    torque about the mesh's position at the start of the interval, and optionally its damping
+    matrix -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular velocity);
+    ``damping_fresh`` is False when the terrain hands back the matrix of an earlier interval."""
+
+    wrench: np.ndarray
+    damping: np.ndarray | None = None
+    damping_fresh: bool = True
+
+
 class Terrain(Protocol):
     """What the coupling needs of a terrain."""
 
     interval_s: float  # the coupling interval [s]
     gravity: np.ndarray  # (3,) [m/s^2]
 
-    def advance(self, meshes: list[MeshBody]) -> tuple[np.ndarray, np.ndarray | None]:
-        """Advance one interval: the mean force and torque (n, 6) of the terrain on every mesh,
-        torque about the mesh's position at the start of the interval, and its damping matrix
-        -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular velocity), or None."""
+    def advance(self, meshes: list[MeshBody]) -> TerrainLoad:
+        """Advance one interval."""
 
 
 class DemTerrain:
@@ -87,7 +97,7 @@ class DemTerrain:
             arm = np.array([m.position for m in meshes]).reshape(-1, 3) - start
             total[:, :3] += w[:, :3]
             total[:, 3:] += w[:, 3:] + np.cross(arm, w[:, :3])
-        return total / self.coupling_steps, None
+        return TerrainLoad(total / self.coupling_steps)
 
 
 def dem_terrain(dem_factory: Callable[[list[MeshBody]], DemSimulation], coupling_steps: int = 10):
@@ -120,6 +130,8 @@ class CoupledCraft:
         self.last_part_force = np.zeros((len(self.parts), 3))  # mean terrain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
         self.last_motor_torque = np.zeros(len(inertia.rotors))
+        self._rotor_of = np.array([-1 if p.rotor is None else p.rotor for p in self.parts])
+        self._implicit = None  # (C, (M + h C)^-1) while the terrain's damping matrix stands
 
     @property
     def coupling_interval_s(self) -> float:
@@ -145,23 +157,38 @@ class CoupledCraft:
                 T[i, 3:, 6 + part.rotor] = R @ np.asarray(self.inertia.rotors[part.rotor].axis, float)
         return T
 
+    def _generalised(self, wrench) -> np.ndarray:
+        """(6 + k,) generalised forces of per-mesh wrenches: force, torque about the centre of
+        mass, axial torque on each rotor (= T^T w summed over the meshes, without building T)."""
+        arms = np.array([m.position for m in self.meshes]) - self.state.x
+        q = np.zeros(6 + len(self.inertia.rotors))
+        q[:3] = wrench[:, :3].sum(axis=0)
+        q[3:6] = (wrench[:, 3:] + np.cross(arms, wrench[:, :3])).sum(axis=0)
+        if q.shape[0] > 6:
+            R = quat_matrix(self.state.q)
+            for i in np.flatnonzero(self._rotor_of >= 0):  # a rotor mesh's position is on its axis
+                k = self._rotor_of[i]
+                q[6 + k] += wrench[i, 3:] @ (R @ np.asarray(self.inertia.rotors[k].axis, float))
+        return q
+
     def _terrain_load(self, motor):
         """One terrain interval: force, torque about the craft's centre of mass and the axial
         torque on each rotor (the mean of the interval; made linearly implicit where the terrain
         gives a damping matrix, module doc)."""
-        wrench, damping = self.terrain.advance(self.meshes)
-        T = self._twist_maps()
-        # generalised forces of the terrain: (force, torque about the centre of mass, rotor torques)
-        q_terrain = np.einsum("nij,ni->j", T, wrench)
-        if damping is not None:
-            C = np.einsum("nai,nab,nbj->ij", T, damping, T)
-            M = rb.mass_matrix(self.state, self.inertia)
+        load = self.terrain.advance(self.meshes)
+        q_terrain = self._generalised(load.wrench)
+        if load.damping is not None:
+            if load.damping_fresh or self._implicit is None:
+                T = self._twist_maps()
+                C = np.einsum("nai,nab,nbj->ij", T, load.damping, T)
+                M = rb.mass_matrix(self.state, self.inertia)
+                self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C)
+            C, A_inv = self._implicit
             q_other = np.concatenate([self.inertia.mass_kg * np.asarray(self.terrain.gravity, float), np.zeros(3),
                                       motor])
-            h = self.terrain.interval_s
-            du = np.linalg.solve(M + h * C, h * (q_terrain + q_other))
+            du = A_inv @ (self.terrain.interval_s * (q_terrain + q_other))
             q_terrain = q_terrain - C @ du
-        self.last_part_force = wrench[:, :3]
+        self.last_part_force = load.wrench[:, :3]
         return q_terrain[:3], q_terrain[3:6], q_terrain[6:]
 
     def step(self, n_intervals: int = 1) -> None:

@@ -53,6 +53,7 @@ from numba import njit
 from pydantic import Field
 
 from ..config import Params
+from ..craft.coupling import TerrainLoad
 from ..dem.integrate import quat_matrix
 
 # Li, Zhang & Goldman (2013) generic coefficients, normalised so alpha_z(0, pi/2) = 1
@@ -86,7 +87,7 @@ class RftParams(Params):
         return self.regularization_fraction * math.sqrt(gravity_m_s2 * self.grain_diameter_m)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=True)
 def generic_alpha_cs(c2b, s2b, cg, sg):
     """``generic_alpha`` from cos 2 beta, sin 2 beta, cos gamma, sin gamma (no trigonometry:
     the kernels have them as ratios of vector components)."""
@@ -103,7 +104,7 @@ def generic_alpha(beta, gamma):
     return generic_alpha_cs(math.cos(2.0 * beta), math.sin(2.0 * beta), math.cos(gamma), math.sin(gamma))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=True)
 def element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
                      inertial_rho):
     """Force [N] on one submerged triangle (depth d > 0, unit normal n, area a, velocity v) (module doc)."""
@@ -156,7 +157,7 @@ def element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, frict
     return fx, fy, fz
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def triangle_tractions(c, n, area, vel, surface_z, rho_g, xi, drag_factor, friction, side_k,
                        v_reg, ramp, inertial_rho, force, jacobian, with_jacobian):
     """Force (n, 3) [N] on every triangle and, if ``with_jacobian``, its Jacobian d force /
@@ -189,7 +190,7 @@ def triangle_tractions(c, n, area, vel, surface_z, rho_g, xi, drag_factor, frict
             jacobian[i, 2, j] = (f1[2] - f0[2]) / h
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def mesh_load(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
               side_k, v_reg, ramp, inertial_rho, c, n, v, force, jacobian, with_jacobian):
     """One rigid mesh: world centroids/normals/velocities from its pose and twist, the
@@ -314,7 +315,8 @@ class RftTerrain:
         self.wall_s += time.perf_counter() - t0
         return wrench, self._damping.copy()
 
-    def advance(self, meshes):
+    def advance(self, meshes) -> TerrainLoad:
+        fresh = self._calls % self.params.jacobian_every == 0
         wrench, damping = self.loads(meshes)
         self.time_s += self.interval_s
-        return wrench, damping
+        return TerrainLoad(wrench, damping, damping_fresh=fresh)
