@@ -25,6 +25,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + package_name + "/config/campaigns", sorted(glob("config/campaigns/*.yaml"))),
     ],
     python_requires=">=3.10",
     install_requires=[
@@ -37,6 +38,8 @@ setup(
         "pyyaml>=6.0",
         "pydantic>=2.5",
         "matplotlib>=3.7",  # run and reproduction plots
+        "dask[distributed]>=2024.1",  # campaigns on a LocalCluster or a cluster's scheduler
+        "tqdm>=4.60",  # campaign progress bar
         # MCAP recording and reading, no ROS needed (the analysis reads real recordings too);
         # rosbags supplies the message definitions and decodes CDR without rclpy
         "mcap>=1.2",

@@ -3,6 +3,7 @@
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
     python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05]
+    python -m screw_vehicle_sim.bench campaign [--base run_coarse] [--runs 8] [--duration 0.1]
 
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
 beads (spheres, Hertz-Mindlin, rolling friction, 5 frictional walls, dt 4.84e-6 s, skin
@@ -15,6 +16,10 @@ repeat, so that our figure is quoted as a ratio measured on the same machine at 
 ``rft``: real-time factor of a craft run on the RFT terrain (``bench_rft``), the share of it
 spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
 simulated second, so the speed-up is a ratio measured at the same time.
+
+``campaign``: a campaign of ``--runs`` coarse runs (``--duration`` s each) one after another
+with one numba thread, then on a LocalCluster of one single-threaded worker per core: the
+wall-time ratio (the issue's goal: at most 0.6 on 2 cores).
 
 ``analysis``: the lab's pipeline on a campaign the size of the paper's experiments (180
 trials of 15 s, markers at 120 Hz; synthetic recordings with a known velocity, written once
@@ -267,6 +272,33 @@ def bench_rft(args) -> None:
               f"wall_s_per_sim_s={per:.4g} rft_speedup={per / (wall / args.sim_s):.4g}")
 
 
+def bench_campaign(args) -> None:
+    """Serial (one thread, in this process) against a LocalCluster, on the same runs."""
+    import shutil
+    import tempfile
+
+    from . import campaigns
+
+    work = Path(tempfile.mkdtemp(prefix="campaign_bench_"))
+    rpms = [30 + 10 * k for k in range(args.runs)]
+    times = {}
+    try:
+        for mode in ("serial", "cluster"):
+            spec = campaigns.CampaignSpec(name=mode, base=args.base, factors={"rpm": rpms}, duration_s=args.duration,
+                                          results=str(work / mode))
+            if mode == "serial":
+                numba.set_num_threads(1)
+            t0 = time.perf_counter()
+            st = campaigns.run_campaign(spec, serial=mode == "serial", workers=args.workers, progress=False)
+            times[mode] = time.perf_counter() - t0
+            print(f"campaign mode={mode} runs={st['done']}/{st['runs']} failed={st['failed']} "
+                  f"wall_s={times[mode]:.1f}", flush=True)
+        print(f"campaign base={args.base} runs={args.runs} duration_s={args.duration} cores={os.cpu_count()} "
+              f"ratio_cluster_to_serial={times['cluster'] / times['serial']:.3f} goal=0.6")
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -293,6 +325,11 @@ def main(argv=None) -> int:
     f.add_argument("--sim-s", type=float, default=2.5)
     f.add_argument("--dem-config", default="run_coarse")
     f.add_argument("--dem-sim-s", type=float, default=0.05, help="simulated seconds of the DEM run (0: skip)")
+    cb = sub.add_parser("campaign", help="a campaign of coarse runs: LocalCluster against one after another")
+    cb.add_argument("--base", default="run_coarse")
+    cb.add_argument("--runs", type=int, default=8)
+    cb.add_argument("--duration", type=float, default=0.1, help="simulated seconds per run")
+    cb.add_argument("--workers", type=int, help="LocalCluster workers (default: one per core)")
     a = sub.add_parser("analysis", help="the analysis pipeline on 180 trials of 15 s (the paper's campaign)")
     a.add_argument("--trials", type=int, default=180)
     a.add_argument("--duration", type=float, default=15.0)
@@ -308,6 +345,8 @@ def main(argv=None) -> int:
         bench_craft(args)
     elif args.what == "rft":
         bench_rft(args)
+    elif args.what == "campaign":
+        bench_campaign(args)
     return 0
 
 

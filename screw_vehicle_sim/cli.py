@@ -64,6 +64,30 @@ def _bench(args) -> int:
     return bench.main(args.rest)
 
 
+def _campaign(args) -> int:
+    import json
+
+    from . import campaigns
+
+    spec = campaigns.load_campaign(args.file)
+    update = {k: v for k, v in (("base", args.base), ("results", args.results)) if v}
+    if update:
+        spec = campaigns.CampaignSpec.model_validate(spec.model_dump() | update)
+    if args.action == "run":
+        st = campaigns.run_campaign(spec, workers=args.workers, scheduler=args.scheduler, serial=args.serial,
+                                    progress=not args.quiet)
+    elif args.action == "status":
+        st = campaigns.status(spec)
+    else:
+        campaigns.write_report(spec)
+        st = campaigns.status(spec)
+        print(f"analysis of {st['done']} finished runs: {campaigns.results_dir(spec) / 'analysis'}")
+    print(json.dumps({k: v for k, v in st.items() if k != "failures"}))
+    for f in st["failures"]:
+        print(f"failed {f['key']} {f['levels']} seed {f['seed']}: {f['error']}")
+    return 1 if st["failed"] else 0
+
+
 def _calibrate_rft(args) -> int:
     from .terrain import calibrate
 
@@ -181,6 +205,16 @@ def main(argv=None) -> int:
     m.add_argument("input", help="the damaged .mcap")
     m.add_argument("output", nargs="?", help="the clean file (default: INPUT_recovered.mcap beside it)")
     m.set_defaults(func=_recover_mcap)
+    cp = sub.add_parser("campaign", help="a campaign of runs (factors x seeds) on a Dask cluster, cached and "
+                                         "resumable; its status; its analysis (screw_vehicle_sim/campaigns.py)")
+    cp.add_argument("action", choices=["run", "status", "report"])
+    cp.add_argument("file", help="campaign file: a name in config/campaigns/ or a path")
+    cp.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
+    cp.add_argument("--scheduler", help="address of a running Dask scheduler (instead of a LocalCluster)")
+    cp.add_argument("--serial", action="store_true", help="one run after another in this process, no Dask")
+    cp.add_argument("--base", help="replace the campaign's base run configuration (e.g. run_rft)")
+    cp.add_argument("--results", help="replace the campaign's results folder")
+    cp.set_defaults(func=_campaign)
     c = sub.add_parser("calibrate-rft", help="fit the RFT terrain's coefficients to DEM plate intrusion tests "
                                              "(see python -m screw_vehicle_sim.terrain.calibrate -h)")
     c.add_argument("rest", nargs=argparse.REMAINDER)

@@ -334,6 +334,11 @@ class SimNode(Node):
                 self._behind_warned = True
                 self.get_logger().warning(f"cannot keep up with real time: {lag:.1f} s behind; the model runs at "
                                           f"a real-time factor of {self._rtf():.3g}")
+        self._housekeeping()
+
+    def _housekeeping(self) -> None:
+        """Diagnostics and the progress line, each on its wall-time period."""
+        p = self.params
         if time.monotonic() - self._diag[0] >= p.diagnostics_period_s:
             self._publish_diagnostics()
         if time.monotonic() - self._last_log >= p.log_period_s:
@@ -342,6 +347,27 @@ class SimNode(Node):
             self.get_logger().info(
                 f"t = {s.time_s:.3f} s | real-time factor {self._rtf():.3g} | {self.sim.n_particles} particles | "
                 f"x = {1e3 * s.position_m[0]:.1f} mm | screw rpm {s.screw_rpm[0]:.1f} / {s.screw_rpm[1]:.1f}")
+
+    def run_scripted(self, profile, period_s: float = 1.0 / 30.0) -> None:
+        """Run to ``duration_s`` in this thread, without an executor, delivering the rpm
+        ``profile`` [(start_s, rpm), ...] as a host sending its latest set-point every
+        ``period_s`` of simulation time would: each through the same handler (and recording) as a
+        received command, right before the step it reaches. Deterministic, where a host over DDS
+        lands a step or two late by the executors' timing; for campaigns, whose cached results
+        must follow from their configuration alone. Publishing and recording are as in any run."""
+        duration = self.params.duration_s
+        if not duration > 0:
+            raise ConfigError("duration_s: a scripted run needs a duration_s > 0")
+        next_command = self.sim.time_s
+        while not self.done and self.sim.time_s < duration - 1e-12:
+            if self.sim.time_s >= next_command - 1e-12:
+                rpm = [r for start, r in profile if start <= self.sim.time_s + 1e-9]
+                if rpm:
+                    self._on_rpm_command(Float64MultiArray(data=[float(rpm[-1])] * 2))
+                next_command += period_s
+            self.step_once()
+            self._housekeeping()
+        self.done = True
 
     def step_once(self) -> None:
         """Apply the latest command, advance one simulation step, publish what is due."""

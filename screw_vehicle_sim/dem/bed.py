@@ -296,7 +296,7 @@ def default_cache_dir() -> Path:
 def save_bed(bed: SettledBed, path: Path, key: str) -> Path:
     p = bed.particles
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
+    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")  # campaign workers may settle the same bed at once
     np.savez_compressed(
         tmp, format=BED_FORMAT, key=key, params=bed.params.model_dump_json(),
         stats=json.dumps(bed.stats.as_dict()), box_lo=bed.box_lo, box_hi=bed.box_hi,

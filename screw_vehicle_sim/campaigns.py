@@ -1,0 +1,388 @@
+"""Campaigns: the paper's experimental design (screws x rpm x gravity x repeated trials x model
+variants) run on one machine or a cluster (Dask distributed), cached, resumable, nothing lost.
+
+    screw-vehicle-sim campaign run FILE [--workers N | --scheduler ADDRESS] [--serial]
+    screw-vehicle-sim campaign status FILE
+    screw-vehicle-sim campaign report FILE
+
+A campaign file (``config/campaigns/*.yaml``, ``CampaignSpec``) names a base run configuration,
+the factors and their levels (``screw``, ``rpm``, ``gravity`` or any dotted field of the run
+configuration, e.g. ``rft.drag_factor``), the number of seeds and the results folder. It expands
+into runs, each with the content hash of its fully resolved configuration (run configuration,
+node parameters, rpm profile, duration, seed): the run's identity, whatever the file's order.
+
+Each run is the lab's trial on the simulator: ``sim_node`` on the run's configuration, its
+host's set-point delivered every 1/30 s of simulation time as the lab's PC sends it
+(``SimNode.run_scripted``: deterministic, so a run's result follows from its hash), recording
+MCAP, then the lab's analysis of that recording (``analysis.pipeline``). The
+run's folder ``RESULTS/runs/<hash>/`` holds ``run.mcap``, ``config.yaml`` and ``row.json`` and
+appears only when the run is complete: it is written under a temporary name and renamed, so a
+campaign killed at any moment leaves finished runs whole and unfinished ones invisible (their
+temporary folders are cleared on the next start). A run that raises is recorded in
+``RESULTS/failed/<hash>.json`` with its error and does not stop the others; ``campaign run``
+tries failed runs again.
+
+Execution: a Dask ``LocalCluster`` by default, one single-threaded worker process per core
+with ``NUMBA_NUM_THREADS`` = cores / workers, so the cores are not oversubscribed; or the
+cluster at ``--scheduler``. A worker lost mid-run (killed, out of memory) has its run
+rescheduled by the scheduler on another worker (``distributed.scheduler.allowed-failures``).
+Every run's ROS 2 traffic stays in its own process (``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF``), so
+concurrent runs on one machine cannot hear each other. At the end (and with ``campaign report``) the analysis pipeline's tables
+and figures over all finished runs go to ``RESULTS/analysis/``.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import logging
+import math
+import os
+import shutil
+import time
+import traceback
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import Field
+
+from .config import Params, deep_merge, load
+from .dem.params import GRAVITY_PRESETS_M_S2
+from .errors import ConfigError
+
+log = logging.getLogger(__name__)
+
+RESULT_FILE = "row.json"
+RUN_TIMEOUT_S = 24 * 3600.0
+
+
+class CampaignSpec(Params):
+    """A campaign file. ``factors`` maps a factor to its levels: ``screw``, ``rpm`` and
+    ``gravity`` set the run's screw, set-point and gravity; any other key is a dotted path into
+    the run configuration (``craft.chassis_mass_kg``, ``rft.drag_factor``, ``bed.width_m``)."""
+
+    name: str = Field(min_length=1)
+    base: str = "run_coarse"  # run configuration: a name in config/ or a path
+    factors: dict[str, list[Any]] = Field(default_factory=dict)
+    # cases: level sets that go together (e.g. {gravity: moon, rpm: 12}), each crossed with factors
+    cases: list[dict[str, Any]] = Field(default_factory=list)
+    seeds: int = Field(default=1, ge=1, le=1000)  # repeated trials: bed seed (DEM) and mocap noise seed
+    duration_s: float | None = Field(default=None, gt=0.0, le=600.0)  # default: the base run's
+    scale_duration_with_gravity: bool = True  # duration x sqrt(g_earth / g), the paper's time scaling
+    results: str | None = None  # results folder (default: campaigns/<name>, relative to the working folder)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: its factor levels, seed and everything that defines it."""
+
+    levels: dict
+    seed: int
+    run_config: dict  # the fully resolved run configuration (RunConfig.model_dump(mode="json"))
+    duration_s: float
+    rpm: float
+    node_params: dict = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        """Content hash of what defines the run (not of the code that runs it)."""
+        body = json.dumps({"run_config": self.run_config, "duration_s": self.duration_s, "rpm": self.rpm,
+                           "node_params": self.node_params}, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(body.encode()).hexdigest()[:16]
+
+
+def load_campaign(path) -> CampaignSpec:
+    return load(CampaignSpec, path)
+
+
+def results_dir(spec: CampaignSpec) -> Path:
+    return Path(spec.results) if spec.results else Path("campaigns") / spec.name
+
+
+def _set_dotted(data: dict, dotted: str, value) -> dict:
+    out = value
+    for part in reversed(dotted.split(".")):
+        out = {part: out}
+    return deep_merge(data, out)
+
+
+def expand(spec: CampaignSpec) -> list[RunSpec]:
+    """All runs of the campaign, in factor order (the last factor varying fastest), seeds
+    innermost. Every run's configuration is validated here, so a bad level fails the campaign
+    before anything runs, naming the factor."""
+    from .runs import RunConfig, load_run_config
+
+    base = load_run_config(spec.base)
+    names = list(spec.factors)
+    runs = []
+    for combo, case in itertools.product(itertools.product(*(spec.factors[n] for n in names)), spec.cases or [{}]):
+        levels = dict(zip(names, combo)) | case
+        for seed in range(spec.seeds):
+            data = base.model_dump(mode="json")
+            data["rft_file"] = None  # the medium is already merged into data["rft"]
+            for name, value in levels.items():
+                if name == "screw":
+                    data = _set_dotted(data, "craft.screw", value)
+                elif name in ("rpm", "gravity"):
+                    data = _set_dotted(data, f"run.{name}", value)
+                else:
+                    data = _set_dotted(data, name, value)
+            if data.get("bed") is not None:
+                data["bed"]["seed"] = int(base.bed.seed) + seed
+            try:
+                cfg = RunConfig.model_validate(data)
+            except Exception as err:  # pydantic's message names the field and the range
+                raise ConfigError(f"campaign {spec.name}: levels {levels}: {err}") from None
+            duration = spec.duration_s or cfg.run.duration_s
+            if spec.scale_duration_with_gravity:
+                duration *= math.sqrt(GRAVITY_PRESETS_M_S2["earth"] / cfg.run.gravity_m_s2)
+            runs.append(RunSpec(levels, seed, cfg.model_dump(mode="json"), round(duration, 6), cfg.run.rpm,
+                                {"mocap.seed": seed}))
+    keys = [r.key for r in runs]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(f"campaign {spec.name}: two runs have the same configuration (repeated levels?)")
+    return runs
+
+
+# --------------------------------------------------------------------------- one run
+
+
+def finished(root: Path, run: RunSpec) -> dict | None:
+    """The run's result if it is complete (its folder exists only then), else None."""
+    f = root / "runs" / run.key / RESULT_FILE
+    return json.loads(f.read_text()) if f.is_file() else None
+
+
+def record_run(record_path: Path, config_path: Path, run: RunSpec) -> None:
+    """The run as the lab's trial: ``sim_node`` on the run's configuration, its host's rpm
+    set-point delivered every 1/30 s of simulation time (``SimNode.run_scripted``), recording MCAP."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from .sim_node import SimNode
+
+    params = {"simulation": "bed", "run_config": str(config_path), "duration_s": float(run.duration_s),
+              "record_path": str(record_path), "log_period_s": 60.0, **run.node_params}
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = SimNode(context=context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        try:
+            node.run_scripted([(0.0, run.rpm)])
+        finally:
+            node.close()
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def execute_run(run: RunSpec, root: str) -> dict:
+    """Run one campaign run (module doc) and return its result record:
+    ``{"key", "levels", "seed", "status": "done" | "failed", "row" | "error", "wall_s"}``.
+    Safe to call again for a finished run (it returns the stored result)."""
+    root = Path(root)
+    done = finished(root, run)
+    if done is not None:
+        return done
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # this run's DDS traffic stays in this process
+    final = root / "runs" / run.key
+    tmp = root / "runs" / f".{run.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
+    tmp.mkdir(parents=True)
+    t0 = time.perf_counter()
+    record = {"key": run.key, "levels": run.levels, "seed": run.seed, "duration_s": run.duration_s}
+    try:
+        from .analysis.pipeline import analyze_one
+
+        (tmp / "config.yaml").write_text(yaml.safe_dump(run.run_config, sort_keys=False))
+        record_run(tmp / "run.mcap", tmp / "config.yaml", run)
+        row = analyze_one(tmp / "run.mcap")
+        row["file"] = str(final / "run.mcap")
+        record |= {"status": "done", "row": row, "wall_s": time.perf_counter() - t0}
+        (tmp / RESULT_FILE).write_text(json.dumps(record, indent=1, default=float))
+        try:
+            os.rename(tmp, final)  # atomic: the result appears whole or not at all
+        except OSError:  # the same run finished elsewhere meanwhile (a retried task): keep that one
+            shutil.rmtree(tmp, ignore_errors=True)
+            return finished(root, run) or record
+        failed = root / "failed" / f"{run.key}.json"
+        failed.unlink(missing_ok=True)
+        return record
+    except Exception as err:
+        shutil.rmtree(tmp, ignore_errors=True)
+        record |= {"status": "failed", "error": f"{type(err).__name__}: {err}",
+                   "traceback": traceback.format_exc(), "wall_s": time.perf_counter() - t0}
+        (root / "failed").mkdir(parents=True, exist_ok=True)
+        tmp_err = root / "failed" / f".{run.key}.{uuid.uuid4().hex[:8]}.tmp"
+        tmp_err.write_text(json.dumps(record, indent=1))
+        os.replace(tmp_err, root / "failed" / f"{run.key}.json")
+        return record
+
+
+# --------------------------------------------------------------------------- a campaign
+
+
+def clear_partial(root: Path) -> int:
+    """Remove the temporary folders of runs interrupted before they finished."""
+    n = 0
+    for d in list((root / "runs").glob(".*.tmp")) + list((root / "failed").glob(".*.tmp")):
+        shutil.rmtree(d, ignore_errors=True) if d.is_dir() else d.unlink(missing_ok=True)
+        n += 1
+    return n
+
+
+def _write_manifest(spec: CampaignSpec, runs: list[RunSpec], root: Path) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    manifest = {"campaign": spec.model_dump(mode="json"),
+                "runs": [{"key": r.key, "levels": r.levels, "seed": r.seed, "duration_s": r.duration_s} for r in runs]}
+    tmp = root / f".campaign.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(manifest, indent=1))
+    os.replace(tmp, root / "campaign.json")
+
+
+def _local_cluster(workers: int | None):
+    from dask.distributed import Client, LocalCluster
+
+    cores = os.cpu_count() or 1
+    n = max(1, min(workers or cores, cores))
+    threads = max(1, cores // n)
+    # the environment is set before each worker process starts, so numba sees it at import
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           env={"NUMBA_NUM_THREADS": str(threads), "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"})
+    return Client(cluster), cluster
+
+
+def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: str | None = None,
+                 client=None, serial: bool = False, progress: bool = True) -> dict:
+    """Run every unfinished run of ``spec`` and write the analysis over all finished ones.
+    ``serial``: one after another in this process (no Dask); ``client``: an existing Dask client;
+    otherwise the cluster at ``scheduler`` or a LocalCluster of ``workers`` processes.
+    Returns ``status`` after the campaign."""
+    runs = expand(spec)
+    root = results_dir(spec)
+    _write_manifest(spec, runs, root)
+    cleared = clear_partial(root)
+    if cleared:
+        log.info("campaign %s: cleared %d unfinished run folder(s) of an earlier start", spec.name, cleared)
+    todo = [r for r in runs if finished(root, r) is None]
+    log.info("campaign %s: %d runs, %d finished before, %d to run", spec.name, len(runs), len(runs) - len(todo),
+             len(todo))
+    bar = _progress(len(runs), len(runs) - len(todo), progress)
+    failed = 0
+    t0 = time.monotonic()
+    if todo and serial:
+        for r in todo:
+            rec = execute_run(r, str(root))
+            failed += rec["status"] == "failed"
+            _tick(bar, rec, failed, 0, t0)
+    elif todo:
+        from dask.distributed import as_completed
+
+        own = None
+        if client is None:
+            if scheduler:
+                from dask.distributed import Client
+
+                client = Client(scheduler)
+                own = (client, None)
+            else:
+                own = _local_cluster(workers)
+                client = own[0]
+        try:
+            futures = [client.submit(execute_run, r, str(root.resolve()), key=f"run-{r.key}", pure=False)
+                       for r in todo]
+            pending = len(futures)
+            for fut in as_completed(futures):
+                pending -= 1
+                try:
+                    rec = fut.result()
+                except Exception as err:  # lost beyond the scheduler's retries (KilledWorker) or cancelled
+                    rec = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+                    log.error("campaign %s: a run was lost: %s", spec.name, rec["error"])
+                failed += rec["status"] == "failed"
+                _tick(bar, rec, failed, min(pending, len(client.scheduler_info()["workers"])), t0)
+        finally:
+            if own is not None:
+                own[0].close()
+                if own[1] is not None:
+                    own[1].close()
+    if bar is not None:
+        bar.close()
+    clear_partial(root)  # nothing is in flight now: leftovers of workers lost mid-run
+    st = status(spec)
+    if st["done"]:
+        write_report(spec)
+    return st
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, unit="run", desc="campaign", dynamic_ncols=True)
+
+
+def _tick(bar, rec: dict, failed: int, running: int, t0: float) -> None:
+    if rec["status"] == "failed":
+        log.error("run %s %s failed: %s", rec.get("key", "?"), rec.get("levels", ""), rec.get("error", ""))
+    if bar is not None:
+        bar.update(1)
+        bar.set_postfix(failed=failed, running=running)
+
+
+def status(spec: CampaignSpec) -> dict:
+    """Counts of finished, failed and pending runs, and the failures' errors."""
+    root = results_dir(spec)
+    runs = expand(spec)
+    done = [r for r in runs if finished(root, r) is not None]
+    failures = []
+    for r in runs:
+        f = root / "failed" / f"{r.key}.json"
+        if finished(root, r) is None and f.is_file():
+            failures.append({"key": r.key, "levels": r.levels, "seed": r.seed,
+                             "error": json.loads(f.read_text()).get("error", "")})
+    return {"campaign": spec.name, "results": str(root), "runs": len(runs), "done": len(done),
+            "failed": len(failures), "pending": len(runs) - len(done) - len(failures), "failures": failures}
+
+
+def rows(spec: CampaignSpec) -> list[dict]:
+    """The analysis rows of the finished runs, in the campaign's run order, with their levels."""
+    root = results_dir(spec)
+    out = []
+    for r in expand(spec):
+        rec = finished(root, r)
+        if rec is not None:
+            out.append(rec["row"] | {"run_key": r.key, "seed": r.seed,
+                                     **{f"level_{k}": v for k, v in r.levels.items()}})
+    return out
+
+
+CONDITION_FACTORS = ("screw", "rpm", "gravity")  # what the analysis groups trials by itself
+
+
+def write_report(spec: CampaignSpec) -> dict:
+    """The analysis pipeline's campaign outputs (``analysis.campaign.write_outputs``: trials,
+    conditions, fits, scaling-law percentages, plots) over all finished runs, in
+    ``RESULTS/analysis/``; with model-variant factors (any other than screw, rpm, gravity), one
+    subfolder per variant too, since the pipeline pools trials of equal conditions."""
+    from .analysis.campaign import write_outputs
+    from .analysis.pipeline import load_paper_reference
+
+    found = rows(spec)
+    if not found:
+        raise ConfigError(f"campaign {spec.name}: no finished runs in {results_dir(spec)} yet")
+    out = results_dir(spec) / "analysis"
+    paper = load_paper_reference()
+    variant_keys = sorted({k for r in found for k in r if k.startswith("level_")
+                           and k[len("level_"):] not in CONDITION_FACTORS})
+    if variant_keys:
+        groups: dict[str, list[dict]] = {}
+        for r in found:
+            name = "_".join(f"{k[len('level_'):]}={r[k]}" for k in variant_keys)
+            groups.setdefault(name, []).append(r)
+        for name, group in groups.items():
+            write_outputs(group, out / name.replace("/", "_"), paper)
+    return write_outputs(found, out, paper)

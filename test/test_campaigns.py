@@ -1,0 +1,161 @@
+"""Campaigns: expansion and hashing, Dask against one-by-one, kill and resume, failures, lost workers.
+
+The runs are the lab's trial on the RFT terrain (node + MCAP + analysis, about 2 s each), so a
+campaign of several runs takes seconds."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("rclpy")
+pytest.importorskip("distributed")
+
+from screw_vehicle_sim import campaigns  # noqa: E402
+from screw_vehicle_sim.errors import ConfigError  # noqa: E402
+
+COMPARED = ("velocity_m_s", "screw_rpm", "travel_ratio", "power_w", "rpm_setpoint")
+
+
+def _spec(tmp_path, name="t", **over):
+    data = {"name": name, "base": "run_rft", "factors": {"rpm": [45, 60]}, "seeds": 2, "duration_s": 2.5,
+            "results": str(tmp_path / name)} | over
+    return campaigns.CampaignSpec.model_validate(data)
+
+
+def _table(spec):
+    return {r["run_key"]: {k: r[k] for k in COMPARED} for r in campaigns.rows(spec)}
+
+
+def test_expansion_hashes_resolved_configurations_and_validates_levels(tmp_path):
+    spec = _spec(tmp_path, factors={"screw": ["P4", "P8"], "rpm": [30, 60]},
+                 cases=[{"gravity": "earth"}, {"gravity": "moon"}], seeds=2)
+    runs = campaigns.expand(spec)
+    assert len(runs) == 2 * 2 * 2 * 2 and len({r.key for r in runs}) == len(runs)
+    # the key is the content, not the file's order of factors
+    swapped = _spec(tmp_path, factors={"rpm": [30, 60], "screw": ["P4", "P8"]},
+                    cases=[{"gravity": "earth"}, {"gravity": "moon"}], seeds=2)
+    assert {r.key for r in campaigns.expand(swapped)} == {r.key for r in runs}
+    moon = [r for r in runs if r.levels["gravity"] == "moon"][0]
+    assert moon.duration_s == pytest.approx(2.5 * np.sqrt(9.81 / 1.62), rel=1e-6)  # the paper's time scaling
+    assert moon.run_config["craft"]["screw"] in ("P4", "P8") and moon.run_config["terrain"] == "rft"
+    assert {r.node_params["mocap.seed"] for r in runs} == {0, 1}
+    # a dotted factor reaches the run configuration; a bad level names the factor's field
+    dotted = campaigns.expand(_spec(tmp_path, factors={"rft.drag_factor": [0.5, 2.0]}, seeds=1))
+    assert [r.run_config["rft"]["drag_factor"] for r in dotted] == [0.5, 2.0]
+    with pytest.raises(ConfigError, match="rpm"):
+        campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 999]}))
+    with pytest.raises(ConfigError, match="same configuration"):
+        campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 60]}))
+
+
+def test_local_cluster_gives_the_same_table_as_one_by_one(tmp_path):
+    serial, parallel = _spec(tmp_path, "serial"), _spec(tmp_path, "parallel")
+    st = campaigns.run_campaign(serial, serial=True, progress=False)
+    assert st["done"] == 4 and st["failed"] == 0
+    t0 = time.perf_counter()
+    st = campaigns.run_campaign(parallel, workers=2, progress=False)
+    print(f"\n4 runs on a LocalCluster of 2 workers in {time.perf_counter() - t0:.1f} s")
+    assert st["done"] == 4
+    a, b = _table(serial), _table(parallel)
+    assert a.keys() == b.keys()
+    for key in a:  # the same runs (same hashes), the same figures
+        for k in COMPARED:
+            assert a[key][k] == pytest.approx(b[key][k], rel=1e-9, nan_ok=True), (key, k)
+    assert np.isfinite([r["velocity_m_s"] for r in a.values()]).all()
+    for name in ("trials.csv", "conditions.csv", "summary.md", "velocity_vs_rpm.png"):
+        assert (campaigns.results_dir(parallel) / "analysis" / name).is_file()
+    # a second start finds everything done and runs nothing
+    t0 = time.perf_counter()
+    assert campaigns.run_campaign(parallel, workers=2, progress=False)["done"] == 4
+    assert time.perf_counter() - t0 < 10.0
+
+
+def _campaign_process(file, *extra):
+    return subprocess.Popen([sys.executable, "-m", "screw_vehicle_sim.cli", "-q", "campaign", "run", str(file),
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def test_a_sigkilled_campaign_resumes_without_rerunning_finished_runs(tmp_path):
+    spec = _spec(tmp_path, "killed", factors={"rpm": [30, 45, 60, 75, 90]}, seeds=1)
+    file = tmp_path / "killed.yaml"
+    file.write_text(yaml.safe_dump(spec.model_dump()))
+    root = campaigns.results_dir(spec)
+    proc = _campaign_process(file, "--workers", "2")
+    end = time.monotonic() + 120
+    # kill the whole job (the campaign and its workers) once a run is finished and another under way
+    while time.monotonic() < end:
+        done = list(root.glob("runs/*/row.json"))
+        partial = list(root.glob("runs/.*.tmp"))
+        if done and partial:
+            break
+        time.sleep(0.1)
+    assert done and partial, proc.communicate()[0].decode()[-3000:]
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished_before = {p.parent.name: p.stat().st_mtime_ns for p in root.glob("runs/*/row.json")}
+    assert 0 < len(finished_before) < 5
+    for p in root.glob("runs/*/row.json"):  # whatever is there is whole
+        json.loads(p.read_text())
+    proc = _campaign_process(file, "--workers", "2")
+    out = proc.communicate(timeout=180)[0].decode()
+    assert proc.returncode == 0, out[-3000:]
+    st = campaigns.status(spec)
+    assert st["done"] == 5 and st["failed"] == 0
+    after = {p.parent.name: p.stat().st_mtime_ns for p in root.glob("runs/*/row.json")}
+    assert all(after[k] == v for k, v in finished_before.items())  # not run again
+    assert not list(root.glob("runs/.*.tmp"))  # the interrupted run's leftovers are gone
+    assert len(campaigns.rows(spec)) == 5
+
+
+def test_a_run_that_raises_is_reported_and_the_others_finish(tmp_path):
+    spec = _spec(tmp_path, "failing", factors={"craft.screw_material": ["abs", "unobtainium"], "rpm": [60]},
+                 seeds=1)
+    file = tmp_path / "failing.yaml"
+    file.write_text(yaml.safe_dump(spec.model_dump()))
+    proc = subprocess.run([sys.executable, "-m", "screw_vehicle_sim.cli", "-q", "campaign", "run", str(file),
+                           "--serial"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1  # something failed
+    st = campaigns.status(spec)
+    assert st["done"] == 1 and st["failed"] == 1
+    assert "unobtainium" in st["failures"][0]["error"] and "unobtainium" in proc.stdout
+    assert (campaigns.results_dir(spec) / "analysis" / "trials.csv").is_file()  # the finished one is analysed
+
+
+def test_a_worker_killed_mid_run_has_its_run_retried(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    spec = _spec(tmp_path, "lost_worker", factors={"rpm": [40, 50, 60, 70]}, seeds=1, duration_s=4.0)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                           env={"NUMBA_NUM_THREADS": "1"})
+    client = Client(cluster)
+    try:
+        result = {}
+        th = threading.Thread(target=lambda: result.update(campaigns.run_campaign(spec, client=client,
+                                                                                  progress=False)))
+        th.start()
+        pids = client.run(os.getpid)
+        killed = None
+        end = time.monotonic() + 120
+        while killed is None and time.monotonic() < end:
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            # a run is under way there once its temporary folder exists
+            if busy and list(campaigns.results_dir(spec).glob("runs/.*.tmp")):
+                time.sleep(1.0)
+                killed = busy[0]
+                os.kill(pids[killed], signal.SIGKILL)
+            time.sleep(0.05)
+        assert killed is not None
+        th.join(timeout=300)
+        assert result["done"] == 4 and result["failed"] == 0
+        assert len(campaigns.rows(spec)) == 4
+        assert not list(campaigns.results_dir(spec).glob("runs/.*.tmp"))  # the lost run's leftovers cleared
+    finally:
+        client.close()
+        cluster.close()
