@@ -27,8 +27,10 @@ with ``NUMBA_NUM_THREADS`` = cores / workers, so the cores are not oversubscribe
 cluster at ``--scheduler``. A worker lost mid-run (killed, out of memory) has its run
 rescheduled by the scheduler on another worker (``distributed.scheduler.allowed-failures``).
 Every run's ROS 2 traffic stays in its own process (``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF``), so
-concurrent runs on one machine cannot hear each other. At the end (and with ``campaign report``) the analysis pipeline's tables
-and figures over all finished runs go to ``RESULTS/analysis/``.
+concurrent runs on one machine cannot hear each other. At the end (and with ``campaign report``)
+the analysis pipeline's tables and figures over all finished runs go to
+``RESULTS/analysis/<name>/``. Campaigns may share a results folder: a run with the same
+configuration has the same hash and is run once.
 """
 from __future__ import annotations
 
@@ -100,6 +102,12 @@ def load_campaign(path) -> CampaignSpec:
 
 def results_dir(spec: CampaignSpec) -> Path:
     return Path(spec.results) if spec.results else Path("campaigns") / spec.name
+
+
+def analysis_dir(spec: CampaignSpec) -> Path:
+    """Where the campaign's analysis goes: campaigns may share a results folder (and so reuse
+    each other's identical runs), each with its own analysis."""
+    return results_dir(spec) / "analysis" / spec.name
 
 
 def _set_dotted(data: dict, dotted: str, value) -> dict:
@@ -243,14 +251,18 @@ def _write_manifest(spec: CampaignSpec, runs: list[RunSpec], root: Path) -> None
 
 
 def _local_cluster(workers: int | None):
+    import dask
     from dask.distributed import Client, LocalCluster
 
     cores = os.cpu_count() or 1
     n = max(1, min(workers or cores, cores))
     threads = max(1, cores // n)
-    # the environment is set before each worker process starts, so numba sees it at import
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                           env={"NUMBA_NUM_THREADS": str(threads), "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"})
+    # in the workers' environment from the start: a spawned worker re-imports the parent's main
+    # module, which may import numba before a nanny's ``env`` would be applied
+    environ = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads),
+               "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"}
+    with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in environ.items()}):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 
 
@@ -334,7 +346,7 @@ def _tick(bar, rec: dict, failed: int, running: int, t0: float) -> None:
 
 
 def status(spec: CampaignSpec) -> dict:
-    """Counts of finished, failed and pending runs, and the failures' errors."""
+    """Counts of finished, failed and pending runs of this campaign, and the failures' errors."""
     root = results_dir(spec)
     runs = expand(spec)
     done = [r for r in runs if finished(root, r) is not None]
@@ -366,7 +378,7 @@ CONDITION_FACTORS = ("screw", "rpm", "gravity")  # what the analysis groups tria
 def write_report(spec: CampaignSpec) -> dict:
     """The analysis pipeline's campaign outputs (``analysis.campaign.write_outputs``: trials,
     conditions, fits, scaling-law percentages, plots) over all finished runs, in
-    ``RESULTS/analysis/``; with model-variant factors (any other than screw, rpm, gravity), one
+    ``analysis_dir``; with model-variant factors (any other than screw, rpm, gravity), one
     subfolder per variant too, since the pipeline pools trials of equal conditions."""
     from .analysis.campaign import write_outputs
     from .analysis.pipeline import load_paper_reference
@@ -374,7 +386,7 @@ def write_report(spec: CampaignSpec) -> dict:
     found = rows(spec)
     if not found:
         raise ConfigError(f"campaign {spec.name}: no finished runs in {results_dir(spec)} yet")
-    out = results_dir(spec) / "analysis"
+    out = analysis_dir(spec)
     paper = load_paper_reference()
     variant_keys = sorted({k for r in found for k in r if k.startswith("level_")
                            and k[len("level_"):] not in CONDITION_FACTORS})

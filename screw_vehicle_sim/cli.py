@@ -81,7 +81,7 @@ def _campaign(args) -> int:
     else:
         campaigns.write_report(spec)
         st = campaigns.status(spec)
-        print(f"analysis of {st['done']} finished runs: {campaigns.results_dir(spec) / 'analysis'}")
+        print(f"analysis of {st['done']} finished runs: {campaigns.analysis_dir(spec)}")
     print(json.dumps({k: v for k, v in st.items() if k != "failures"}))
     for f in st["failures"]:
         print(f"failed {f['key']} {f['levels']} seed {f['seed']}: {f['error']}")

@@ -70,7 +70,7 @@ def test_local_cluster_gives_the_same_table_as_one_by_one(tmp_path):
             assert a[key][k] == pytest.approx(b[key][k], rel=1e-9, nan_ok=True), (key, k)
     assert np.isfinite([r["velocity_m_s"] for r in a.values()]).all()
     for name in ("trials.csv", "conditions.csv", "summary.md", "velocity_vs_rpm.png"):
-        assert (campaigns.results_dir(parallel) / "analysis" / name).is_file()
+        assert (campaigns.analysis_dir(parallel) / name).is_file()
     # a second start finds everything done and runs nothing
     t0 = time.perf_counter()
     assert campaigns.run_campaign(parallel, workers=2, progress=False)["done"] == 4
@@ -125,16 +125,12 @@ def test_a_run_that_raises_is_reported_and_the_others_finish(tmp_path):
     st = campaigns.status(spec)
     assert st["done"] == 1 and st["failed"] == 1
     assert "unobtainium" in st["failures"][0]["error"] and "unobtainium" in proc.stdout
-    assert (campaigns.results_dir(spec) / "analysis" / "trials.csv").is_file()  # the finished one is analysed
+    assert (campaigns.analysis_dir(spec) / "trials.csv").is_file()  # the finished one is analysed
 
 
 def test_a_worker_killed_mid_run_has_its_run_retried(tmp_path):
-    from dask.distributed import Client, LocalCluster
-
     spec = _spec(tmp_path, "lost_worker", factors={"rpm": [40, 50, 60, 70]}, seeds=1, duration_s=4.0)
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                           env={"NUMBA_NUM_THREADS": "1"})
-    client = Client(cluster)
+    client, cluster = campaigns._local_cluster(2)
     try:
         result = {}
         th = threading.Thread(target=lambda: result.update(campaigns.run_campaign(spec, client=client,
