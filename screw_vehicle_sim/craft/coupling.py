@@ -58,7 +58,8 @@ def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
 @dataclass
 class TerrainLoad:
     """A terrain's answer for one interval: the mean force and torque (n, 6) on every mesh,
-    torque about the mesh's position at the start of the interval, and optionally its damping
+    torque about the mesh's position when ``advance`` returns (the DEM moves its kinematic meshes
+    through the interval; RFT does not move them), and optionally its damping
     matrix -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular velocity);
     ``damping_fresh`` is False when the terrain hands back the matrix of an earlier interval."""
 
@@ -89,14 +90,16 @@ class DemTerrain:
         self.gravity = dem.gravity
 
     def advance(self, meshes):
-        start = np.array([m.position for m in meshes]).reshape(-1, 3)
         total = np.zeros((len(meshes), 6))
+        moment = np.zeros((len(meshes), 3))  # sum of position x force over the steps
         for _ in range(self.coupling_steps):
             self.dem.step(1)
             w = self.dem.mesh_wrench  # force, torque about each mesh's position now
-            arm = np.array([m.position for m in meshes]).reshape(-1, 3) - start
-            total[:, :3] += w[:, :3]
-            total[:, 3:] += w[:, 3:] + np.cross(arm, w[:, :3])
+            total += w
+            moment += np.cross(np.array([m.position for m in meshes]).reshape(-1, 3), w[:, :3])
+        # torques about the positions the meshes have moved to: sum (p_k - p_end) x F_k
+        end = np.array([m.position for m in meshes]).reshape(-1, 3)
+        total[:, 3:] += moment - np.cross(end, total[:, :3])
         return TerrainLoad(total / self.coupling_steps)
 
 
