@@ -22,9 +22,9 @@ temporary folders are cleared on the next start). A run that raises is recorded 
 ``RESULTS/failed/<hash>.json`` with its error and does not stop the others; ``campaign run``
 tries failed runs again.
 
-Execution: a Dask ``LocalCluster`` by default, one single-threaded worker process per core
-with ``NUMBA_NUM_THREADS`` = cores / workers, so the cores are not oversubscribed; or the
-cluster at ``--scheduler``. A worker lost mid-run (killed, out of memory) has its run
+Execution: a Dask ``LocalCluster`` by default, one single-threaded worker process per core,
+each run's numba kernels on cores / workers threads (``numba.set_num_threads``), so the cores
+are not oversubscribed; or the cluster at ``--scheduler``. A worker lost mid-run (killed, out of memory) has its run
 rescheduled by the scheduler on another worker (``distributed.scheduler.allowed-failures``).
 Every run's ROS 2 traffic stays in its own process (``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF``), so
 concurrent runs on one machine cannot hear each other. At the end (and with ``campaign report``)
@@ -34,6 +34,7 @@ configuration has the same hash and is run once.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -187,15 +188,25 @@ def record_run(record_path: Path, config_path: Path, run: RunSpec) -> None:
         rclpy.try_shutdown(context=context)
 
 
-def execute_run(run: RunSpec, root: str) -> dict:
+def execute_run(run: RunSpec, root: str, numba_threads: int | None = None) -> dict:
     """Run one campaign run (module doc) and return its result record:
     ``{"key", "levels", "seed", "status": "done" | "failed", "row" | "error", "wall_s"}``.
-    Safe to call again for a finished run (it returns the stored result)."""
+    Safe to call again for a finished run (it returns the stored result). ``numba_threads``:
+    the kernels' threads for this run (a LocalCluster worker's share of the cores)."""
     root = Path(root)
     done = finished(root, run)
     if done is not None:
         return done
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # this run's DDS traffic stays in this process
+    if numba_threads:
+        import numba
+
+        numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
+    with _environ_kept():
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # this run's DDS traffic stays in this process
+        return _execute(run, root)
+
+
+def _execute(run: RunSpec, root: Path) -> dict:
     final = root / "runs" / run.key
     tmp = root / "runs" / f".{run.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
     tmp.mkdir(parents=True)
@@ -251,19 +262,28 @@ def _write_manifest(spec: CampaignSpec, runs: list[RunSpec], root: Path) -> None
 
 
 def _local_cluster(workers: int | None):
-    import dask
+    """(client, cluster, numba threads per worker): one single-threaded worker process per core."""
     from dask.distributed import Client, LocalCluster
 
     cores = os.cpu_count() or 1
     n = max(1, min(workers or cores, cores))
-    threads = max(1, cores // n)
-    # in the workers' environment from the start: a spawned worker re-imports the parent's main
-    # module, which may import numba before a nanny's ``env`` would be applied
-    environ = {"NUMBA_NUM_THREADS": str(threads), "OMP_NUM_THREADS": str(threads),
-               "ROS_AUTOMATIC_DISCOVERY_RANGE": "OFF"}
-    with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in environ.items()}):
+    with _environ_kept():  # distributed writes its pre-spawn environment into this process's
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-    return Client(cluster), cluster
+    return Client(cluster), cluster, max(1, cores // n)
+
+
+@contextlib.contextmanager
+def _environ_kept():
+    """Restore this process's environment afterwards (Dask's nannies update ``os.environ`` with
+    their pre-spawn variables and never undo it; numba would then see a new NUMBA_NUM_THREADS
+    at its next compilation and refuse)."""
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        if dict(os.environ) != saved:
+            os.environ.clear()
+            os.environ.update(saved)
 
 
 def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: str | None = None,
@@ -290,36 +310,8 @@ def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: s
             failed += rec["status"] == "failed"
             _tick(bar, rec, failed, 0, t0)
     elif todo:
-        from dask.distributed import as_completed
-
-        own = None
-        if client is None:
-            if scheduler:
-                from dask.distributed import Client
-
-                client = Client(scheduler)
-                own = (client, None)
-            else:
-                own = _local_cluster(workers)
-                client = own[0]
-        try:
-            futures = [client.submit(execute_run, r, str(root.resolve()), key=f"run-{r.key}", pure=False)
-                       for r in todo]
-            pending = len(futures)
-            for fut in as_completed(futures):
-                pending -= 1
-                try:
-                    rec = fut.result()
-                except Exception as err:  # lost beyond the scheduler's retries (KilledWorker) or cancelled
-                    rec = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
-                    log.error("campaign %s: a run was lost: %s", spec.name, rec["error"])
-                failed += rec["status"] == "failed"
-                _tick(bar, rec, failed, min(pending, len(client.scheduler_info()["workers"])), t0)
-        finally:
-            if own is not None:
-                own[0].close()
-                if own[1] is not None:
-                    own[1].close()
+        with _environ_kept():  # also what nannies write when they restart lost workers
+            failed = _run_on_dask(spec, todo, root, client, scheduler, workers, bar, t0)
     if bar is not None:
         bar.close()
     clear_partial(root)  # nothing is in flight now: leftovers of workers lost mid-run
@@ -327,6 +319,42 @@ def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: s
     if st["done"]:
         write_report(spec)
     return st
+
+
+def _run_on_dask(spec, todo, root, client, scheduler, workers, bar, t0) -> int:
+    """Submit the runs to ``client`` (or a cluster made here) and follow them; returns failures."""
+    from dask.distributed import as_completed
+
+    failed = 0
+    own, threads = None, None
+    if client is None:
+        if scheduler:
+            from dask.distributed import Client
+
+            client = Client(scheduler)
+            own = (client, None)
+        else:
+            client, cluster, threads = _local_cluster(workers)
+            own = (client, cluster)
+    try:
+        futures = [client.submit(execute_run, r, str(root.resolve()), threads, key=f"run-{r.key}", pure=False)
+                   for r in todo]
+        pending = len(futures)
+        for fut in as_completed(futures):
+            pending -= 1
+            try:
+                rec = fut.result()
+            except Exception as err:  # lost beyond the scheduler's retries (KilledWorker) or cancelled
+                rec = {"status": "failed", "error": f"{type(err).__name__}: {err}"}
+                log.error("campaign %s: a run was lost: %s", spec.name, rec["error"])
+            failed += rec["status"] == "failed"
+            _tick(bar, rec, failed, min(pending, len(client.scheduler_info()["workers"])), t0)
+    finally:
+        if own is not None:
+            own[0].close()
+            if own[1] is not None:
+                own[1].close()
+    return failed
 
 
 def _progress(total: int, initial: int, enabled: bool):

@@ -130,28 +130,29 @@ def test_a_run_that_raises_is_reported_and_the_others_finish(tmp_path):
 
 def test_a_worker_killed_mid_run_has_its_run_retried(tmp_path):
     spec = _spec(tmp_path, "lost_worker", factors={"rpm": [40, 50, 60, 70]}, seeds=1, duration_s=4.0)
-    client, cluster = campaigns._local_cluster(2)
-    try:
-        result = {}
-        th = threading.Thread(target=lambda: result.update(campaigns.run_campaign(spec, client=client,
-                                                                                  progress=False)))
-        th.start()
-        pids = client.run(os.getpid)
-        killed = None
-        end = time.monotonic() + 120
-        while killed is None and time.monotonic() < end:
-            busy = [w for w, tasks in client.processing().items() if tasks]
-            # a run is under way there once its temporary folder exists
-            if busy and list(campaigns.results_dir(spec).glob("runs/.*.tmp")):
-                time.sleep(1.0)
-                killed = busy[0]
-                os.kill(pids[killed], signal.SIGKILL)
-            time.sleep(0.05)
-        assert killed is not None
-        th.join(timeout=300)
-        assert result["done"] == 4 and result["failed"] == 0
-        assert len(campaigns.rows(spec)) == 4
-        assert not list(campaigns.results_dir(spec).glob("runs/.*.tmp"))  # the lost run's leftovers cleared
-    finally:
-        client.close()
-        cluster.close()
+    with campaigns._environ_kept():  # the nanny that restarts the killed worker writes its variables here
+        client, cluster, _ = campaigns._local_cluster(2)
+        try:
+            result = {}
+            th = threading.Thread(target=lambda: result.update(campaigns.run_campaign(spec, client=client,
+                                                                                      progress=False)))
+            th.start()
+            pids = client.run(os.getpid)
+            killed = None
+            end = time.monotonic() + 120
+            while killed is None and time.monotonic() < end:
+                busy = [w for w, tasks in client.processing().items() if tasks]
+                # a run is under way there once its temporary folder exists
+                if busy and list(campaigns.results_dir(spec).glob("runs/.*.tmp")):
+                    time.sleep(1.0)
+                    killed = busy[0]
+                    os.kill(pids[killed], signal.SIGKILL)
+                time.sleep(0.05)
+            assert killed is not None
+            th.join(timeout=300)
+            assert result["done"] == 4 and result["failed"] == 0
+            assert len(campaigns.rows(spec)) == 4
+            assert not list(campaigns.results_dir(spec).glob("runs/.*.tmp"))  # the lost run's leftovers cleared
+        finally:
+            client.close()
+            cluster.close()
