@@ -334,6 +334,8 @@ class SimNode(Node):
                 self._behind_warned = True
                 self.get_logger().warning(f"cannot keep up with real time: {lag:.1f} s behind; the model runs at "
                                           f"a real-time factor of {self._rtf():.3g}")
+        if not self.context.ok():  # shut down by a signal during this tick: nothing may be published now
+            return
         self._housekeeping()
 
     def _housekeeping(self) -> None:
