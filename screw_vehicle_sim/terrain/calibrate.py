@@ -134,7 +134,7 @@ def rft_prediction(params: RftParams, record: IntrusionRecord, gravity_m_s2: flo
     out = np.empty_like(record.force_n)
     for k, (x, v) in enumerate(zip(record.position_m, record.velocity_m_s)):
         mesh.position, mesh.velocity = x, v
-        out[k] = terrain.loads([mesh])[0][0, :3]
+        out[k] = terrain.loads([mesh], with_jacobian=False)[0][0, :3]
     return out
 
 

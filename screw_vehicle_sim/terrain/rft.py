@@ -288,8 +288,7 @@ class RftTerrain:
                        np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3, 3))) for e in self.elements]
         self.n_submerged = np.zeros(len(meshes), int)
         self._damping = np.zeros((len(meshes), 6, 6))
-        self._calls = 0
-        self.time_s = 0.0
+        self._calls = 0  # intervals advanced
         self.wall_s = 0.0  # spent in ``loads`` (the benchmark's terrain share)
 
     def _constants(self):
@@ -298,25 +297,28 @@ class RftTerrain:
                 p.friction, p.lateral_pressure_k, p.regularization_speed(self.g), p.leading_ramp,
                 p.inertial_coefficient * p.bulk_density_kg_m3)
 
-    def loads(self, meshes) -> tuple[np.ndarray, np.ndarray]:
-        """Wrench (n, 6) about each mesh's position and damping matrices (n, 6, 6) now."""
+    def loads(self, meshes, with_jacobian: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """Wrench (n, 6) about each mesh's position now, and the damping matrices (n, 6, 6):
+        computed now if ``with_jacobian`` (three more traction evaluations per triangle), else
+        the last ones computed (a read-only view)."""
         t0 = time.perf_counter()
         consts = self._constants()
         wrench = np.zeros((len(meshes), 6))
-        refresh = self._calls % self.params.jacobian_every == 0
-        self._calls += 1
         for k, (mesh, el, work) in enumerate(zip(meshes, self.elements, self._work)):
             w, D, sub = mesh_load(el.centroid_m, el.normal, el.area_m2, quat_matrix(mesh.orientation),
                                   np.asarray(mesh.position, float), np.asarray(mesh.velocity, float),
-                                  np.asarray(mesh.angular_velocity, float), *consts, *work, refresh)
+                                  np.asarray(mesh.angular_velocity, float), *consts, *work, with_jacobian)
             wrench[k], self.n_submerged[k] = w, sub
-            if refresh:
+            if with_jacobian:
                 self._damping[k] = D
         self.wall_s += time.perf_counter() - t0
-        return wrench, self._damping.copy()
+        damping = self._damping.view()
+        damping.flags.writeable = False
+        return wrench, damping
 
     def advance(self, meshes) -> TerrainLoad:
+        """One coupling interval: the Jacobian is refreshed every ``jacobian_every`` intervals."""
         fresh = self._calls % self.params.jacobian_every == 0
-        wrench, damping = self.loads(meshes)
-        self.time_s += self.interval_s
+        self._calls += 1
+        wrench, damping = self.loads(meshes, with_jacobian=fresh)
         return TerrainLoad(wrench, damping, damping_fresh=fresh)
