@@ -47,7 +47,7 @@ import traceback
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import yaml
 from pydantic import Field
@@ -118,11 +118,42 @@ def _set_dotted(data: dict, dotted: str, value) -> dict:
     return deep_merge(data, out)
 
 
+def config_at(base, levels: dict, seed: int = 0, edit: Callable[[dict], None] | None = None):
+    """The run configuration (``runs.RunConfig``) of ``base`` at factor ``levels`` (``screw``,
+    ``rpm``, ``gravity`` or a dotted field) and bed ``seed`` offset; ``edit(data)`` may change the
+    resolved data before it is validated (a model's effects, ``diagnosis.effects``). Raises
+    ``ConfigError`` naming the levels when the result is invalid."""
+    from .runs import RunConfig
+
+    data = base.model_dump(mode="json")
+    data["rft_file"] = None  # the medium is already merged into data["rft"]
+    for name, value in levels.items():
+        if name == "screw":
+            data = _set_dotted(data, "craft.screw", value)
+        elif name in ("rpm", "gravity"):
+            data = _set_dotted(data, f"run.{name}", value)
+        else:
+            data = _set_dotted(data, name, value)
+    if data.get("bed") is not None:
+        data["bed"]["seed"] = int(base.bed.seed) + seed
+    if edit is not None:
+        edit(data)
+    try:
+        return RunConfig.model_validate(data)
+    except Exception as err:  # pydantic's message names the field and the range
+        raise ConfigError(f"levels {levels}: {err}") from None
+
+
+def scaled_duration_s(duration_s: float, gravity_m_s2: float) -> float:
+    """The paper's time scaling: a run at gravity g lasts sqrt(g_earth / g) times longer."""
+    return duration_s * math.sqrt(GRAVITY_PRESETS_M_S2["earth"] / gravity_m_s2)
+
+
 def expand(spec: CampaignSpec) -> list[RunSpec]:
     """All runs of the campaign, in factor order (the last factor varying fastest), seeds
     innermost. Every run's configuration is validated here, so a bad level fails the campaign
     before anything runs, naming the factor."""
-    from .runs import RunConfig, load_run_config
+    from .runs import load_run_config
 
     base = load_run_config(spec.base)
     names = list(spec.factors)
@@ -130,24 +161,13 @@ def expand(spec: CampaignSpec) -> list[RunSpec]:
     for combo, case in itertools.product(itertools.product(*(spec.factors[n] for n in names)), spec.cases or [{}]):
         levels = dict(zip(names, combo)) | case
         for seed in range(spec.seeds):
-            data = base.model_dump(mode="json")
-            data["rft_file"] = None  # the medium is already merged into data["rft"]
-            for name, value in levels.items():
-                if name == "screw":
-                    data = _set_dotted(data, "craft.screw", value)
-                elif name in ("rpm", "gravity"):
-                    data = _set_dotted(data, f"run.{name}", value)
-                else:
-                    data = _set_dotted(data, name, value)
-            if data.get("bed") is not None:
-                data["bed"]["seed"] = int(base.bed.seed) + seed
             try:
-                cfg = RunConfig.model_validate(data)
-            except Exception as err:  # pydantic's message names the field and the range
-                raise ConfigError(f"campaign {spec.name}: levels {levels}: {err}") from None
+                cfg = config_at(base, levels, seed)
+            except ConfigError as err:
+                raise ConfigError(f"campaign {spec.name}: {err}") from None
             duration = spec.duration_s or cfg.run.duration_s
             if spec.scale_duration_with_gravity:
-                duration *= math.sqrt(GRAVITY_PRESETS_M_S2["earth"] / cfg.run.gravity_m_s2)
+                duration = scaled_duration_s(duration, cfg.run.gravity_m_s2)
             runs.append(RunSpec(levels, seed, cfg.model_dump(mode="json"), round(duration, 6), cfg.run.rpm,
                                 {"mocap.seed": seed}))
     keys = [r.key for r in runs]

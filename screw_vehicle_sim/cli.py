@@ -58,6 +58,12 @@ def _run(args) -> int:
     return 3 if result.summary["failure"] else 0  # stopped early: what was recorded is saved
 
 
+def _model(args) -> int:
+    from .diagnosis.cli import main as model_main
+
+    return model_main(args.rest)
+
+
 def _bench(args) -> int:
     from . import bench
 
@@ -219,6 +225,10 @@ def main(argv=None) -> int:
                                              "(see python -m screw_vehicle_sim.terrain.calibrate -h)")
     c.add_argument("rest", nargs=argparse.REMAINDER)
     c.set_defaults(func=_calibrate_rft)
+    mo = sub.add_parser("model", help="model versus measurement: compare, diagnose, add an effect, report "
+                                      "(see python -m screw_vehicle_sim.diagnosis -h)")
+    mo.add_argument("rest", nargs=argparse.REMAINDER)
+    mo.set_defaults(func=_model)
     be = sub.add_parser("bench", help="benchmarks (see python -m screw_vehicle_sim.bench -h)")
     be.add_argument("rest", nargs=argparse.REMAINDER)
     be.set_defaults(func=_bench)

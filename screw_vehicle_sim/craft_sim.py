@@ -22,12 +22,13 @@ import logging
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from .config import load
 from .craft.assembly import CraftModel, build_craft
-from .craft.coupling import CoupledCraft, dem_terrain, part_pose
+from .craft.coupling import CoupledCraft, ExternalLoad, dem_terrain, part_pose
 from .craft.drives import CraftDrives
 from .craft.rigid_body import initial_state
 from .dem.bed import BedParams, SettledBed, prepare_bed
@@ -44,6 +45,7 @@ from .terrain.rft import RftTerrain
 log = logging.getLogger(__name__)
 
 STAND_STEP_S = 1.0e-3  # the stand's joint integration step (the PID frame is 33 ms)
+ExternalLoadOf = Callable[[CraftModel], "ExternalLoad | None"]  # the craft's model -> its external load
 
 
 @dataclass(frozen=True)
@@ -150,13 +152,15 @@ class CraftSimulation(ABC):
 
 
 def terrain_simulation(config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
-                       progress: bool = True) -> "CoupledSimulation":
-    """The simulation of ``config.terrain`` (``dem``: ``BedSimulation``, ``rft``: ``RftSimulation``)."""
+                       progress: bool = True, external_load: ExternalLoadOf | None = None) -> "CoupledSimulation":
+    """The simulation of ``config.terrain`` (``dem``: ``BedSimulation``, ``rft``: ``RftSimulation``);
+    ``external_load(model)``: any other load on the craft (``craft.coupling.ExternalLoad`` or
+    None), given the craft's model."""
     if config.terrain == "rft":
         if bed is not None:
             raise ConfigError("bed: a run on terrain 'rft' has no DEM bed to take")
-        return RftSimulation(config, materials=materials)
-    return BedSimulation(config, materials=materials, bed=bed, progress=progress)
+        return RftSimulation(config, materials=materials, external_load=external_load)
+    return BedSimulation(config, materials=materials, bed=bed, progress=progress, external_load=external_load)
 
 
 def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
@@ -233,8 +237,11 @@ class BedSimulation(CoupledSimulation):
     prepared at ``config.run``'s gravity (or ``bed`` is used: it must be at that gravity)."""
 
     def __init__(self, config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
-                 progress: bool = True):
+                 progress: bool = True, external_load: ExternalLoadOf | None = None):
         rp = config.run
+        if rp.slope_deg != 0.0:
+            raise ConfigError(f"run.slope_deg: only 0 on terrain 'dem' (got {rp.slope_deg}); a sloped bed "
+                              "needs terrain: rft")
         self.config = config
         materials = materials or load(MaterialsParams, config.materials_file)
         table = material_table(materials)
@@ -259,7 +266,8 @@ class BedSimulation(CoupledSimulation):
             return DemSimulation(particles, table, self.bed_params.dem, planes=self.window.planes(), meshes=meshes)
 
         self.craft = CoupledCraft(dem_terrain(dem_factory, rp.coupling_steps), list(self.model.parts),
-                                  self.model.inertia, self.start_state, self.drives)
+                                  self.model.inertia, self.start_state, self.drives,
+                                  external_load(self.model) if external_load else None)
         self.dem = self.craft.terrain.dem
         self.interval_s = self.craft.coupling_interval_s
 
@@ -287,7 +295,8 @@ class RftSimulation(CoupledSimulation):
     and protocol as ``BedSimulation``; no particles. The craft starts level, heading +x, its
     lowest point ``run.drop_gap_m`` above the free surface."""
 
-    def __init__(self, config, *, materials: MaterialsParams | None = None):
+    def __init__(self, config, *, materials: MaterialsParams | None = None,
+                 external_load: ExternalLoadOf | None = None):
         rp = config.run
         self.config = config
         materials = materials or load(MaterialsParams, config.materials_file)
@@ -297,9 +306,10 @@ class RftSimulation(CoupledSimulation):
         self.start_state = initial_state(self.model.inertia,
                                          x=(0.0, 0.0, surface + rp.drop_gap_m - self.model.lowest_point_m))
         self.drives = CraftDrives(config.craft.drive, interval_s=config.rft.interval_s)
-        gravity = gravity_vector(rp.gravity_m_s2)
+        gravity = rp.gravity_vector_m_s2
         self.craft = CoupledCraft(lambda meshes: RftTerrain(config.rft, meshes, gravity), list(self.model.parts),
-                                  self.model.inertia, self.start_state, self.drives)
+                                  self.model.inertia, self.start_state, self.drives,
+                                  external_load(self.model) if external_load else None)
         self.interval_s = self.craft.coupling_interval_s
 
     def step(self) -> None:

@@ -31,7 +31,7 @@ from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, st
 from .config import Params, load
 from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
-from .craft_sim import bed_at_gravity, terrain_simulation  # noqa: F401 (bed_at_gravity: public here too)
+from .craft_sim import ExternalLoadOf, bed_at_gravity, terrain_simulation  # noqa: F401 (bed_at_gravity: public)
 from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams
@@ -48,6 +48,9 @@ class RunParams(Params):
     duration_s: float = Field(default=2.5, gt=0.0, le=600.0)
     # gravity: a preset name or a magnitude [m/s^2]; replaces bed.dem.gravity_m_s2
     gravity: Literal["earth", "moon", "ceres"] | float = "earth"
+    # the bed's surface tilted about y: the craft drives uphill by slope_deg (downhill if < 0);
+    # terrain rft only (a DEM bed would have to be settled on the slope)
+    slope_deg: float = Field(default=0.0, ge=-20.0, le=20.0)
     motor_start_s: float = Field(default=0.0, ge=0.0)
     command_period_s: float = Field(default=0.5, gt=0.0, lt=2.0)  # < the firmware's 2 s watchdog
     drop_gap_m: float = Field(default=5.0e-4, ge=0.0, le=0.1)
@@ -67,6 +70,13 @@ class RunParams(Params):
     @property
     def gravity_m_s2(self) -> float:
         return GRAVITY_PRESETS_M_S2[self.gravity] if isinstance(self.gravity, str) else float(self.gravity)
+
+    @property
+    def gravity_vector_m_s2(self) -> tuple[float, float, float]:
+        """Gravity in the bed's frame (x along the surface, forward; z normal to it)."""
+        a = math.radians(self.slope_deg)
+        g = self.gravity_m_s2
+        return (-g * math.sin(a), 0.0, -g * math.cos(a))
 
 
 def parse_gravity(text: str) -> str | float:
@@ -133,7 +143,8 @@ class RunResult:
     (n, 4; w, x, y, z), ``velocity_m_s``, ``angular_velocity_rad_s`` (world frame), ``yaw_rad``;
     per screw (n, 2; left, right): ``screw_rpm`` (joint speed, forward positive),
     ``screw_torque_nm`` (motor torque on the joint), ``screw_current_a``, ``screw_power_w``
-    (mechanical), ``encoder_ticks``, ``rpm_setpoint``; ``grain_force_n`` (n, 3; the grains'
+    (mechanical), ``encoder_ticks``, ``rpm_setpoint``; ``markers_m`` (n, 3, 3) the true marker
+    positions; ``grain_force_n`` (n, 3; the grains'
     mean force on the craft over the interval), ``part_force_n`` (n, parts, 3; the same per
     mesh, in the order of ``info['parts']``: where thrust and drag come from); DEM statistics ``n_particles``,
     ``n_mesh_contacts``, ``n_list_builds``, ``wall_s``.
@@ -237,13 +248,14 @@ def yaw_rad(q) -> np.ndarray:
 
 
 def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams | None = None,
-        bed: SettledBed | None = None) -> RunResult:
+        bed: SettledBed | None = None, external_load: ExternalLoadOf | None = None) -> RunResult:
     """Run the protocol of the module doc. ``bed`` skips preparation (it must be at the run's
-    gravity); ``materials`` replaces ``config.materials_file``."""
+    gravity); ``materials`` replaces ``config.materials_file``; ``external_load(model)``: any
+    other load on the craft (``craft_sim.ExternalLoadOf``)."""
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
     g = rp.gravity_m_s2
-    sim = terrain_simulation(config, materials=materials, bed=bed, progress=progress)
+    sim = terrain_simulation(config, materials=materials, bed=bed, progress=progress, external_load=external_load)
     craft, model = sim.craft, sim.model
     pitch = screw_preset(config.craft.screw).pitch_m
     n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
@@ -272,6 +284,7 @@ def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams 
                 angular_velocity_rad_s=s.angular_velocity_rad_s, screw_rpm=s.screw_rpm,
                 screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
                 screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
+                markers_m=s.markers_m,
                 grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=s.n_particles,
                 wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
         now = time.perf_counter()

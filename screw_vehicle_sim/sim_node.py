@@ -189,7 +189,7 @@ class SimNode(Node):
         self.topics = topics(p.tracker_name)
         self.camera = MocapCamera(p.mocap, self.sim.model.markers_m)
         self.rpm_limit = self.sim.drives.params.motor.no_load_rpm
-        self.counts_per_rev = self.sim.drives.params.motor.counts_per_output_rev
+        self.counts_per_rev = self.sim.drives.params.host_cpr  # as the host converts ticks
         self.recorder = self._open_recorder() if p.record else None
         self.pub = {role: self.create_publisher(t.type, t.name, t.qos)
                     for role, t in self.topics.items() if t.direction == "out"}

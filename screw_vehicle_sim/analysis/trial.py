@@ -9,7 +9,8 @@
 - Screw rpm: the slope of the encoder ticks over the steady window / counts per revolution.
 - No-slip velocity = pitch x rev/s of the measured rpm (both screws' mean); travel ratio =
   actual / no-slip (the paper's "slip ratio", its Fig. 4 slope), slip = 1 - travel ratio.
-- Power: the mean recorded mechanical power of both screws over the window (simulation only).
+- Power: the mean recorded mechanical power of both screws over the window, without the
+  ripple of the thrust pulses (half-turns; ``ripple_free_mean``; simulation only).
 - Ground truth (simulation only): the same velocity of the tracked point (the pivot, at its
   body-frame offset from the centre of mass fitted over the trial) and of the centre of mass;
   the true travel ratio from it and the true screw speeds.
@@ -63,8 +64,10 @@ def conditions_from_recording(rec: Recording, screw: str | None = None, pitch_m:
         except ValueError:
             raise RecordingError(f"gravity {g!r}: a preset {sorted(GRAVITY_PRESETS_M_S2)} or m/s^2") from None
     if counts_per_rev is None:
-        motor = cfg.get("craft", {}).get("drive", {}).get("motor")
-        counts_per_rev = (GearmotorParams(**motor) if motor else GearmotorParams()).counts_per_output_rev
+        drive = cfg.get("craft", {}).get("drive", {})
+        motor = drive.get("motor")
+        counts_per_rev = drive.get("host_counts_per_rev") or \
+            (GearmotorParams(**motor) if motor else GearmotorParams()).counts_per_output_rev
     return TrialConditions(screw, float(pitch_m), float(g), float(counts_per_rev),
                            math.nan if rpm_setpoint is None else float(rpm_setpoint))
 
@@ -85,6 +88,32 @@ def _mean_in(series, lo: float, hi: float) -> np.ndarray:
         return np.array(math.nan)
     sel = (series.t_s >= lo) & (series.t_s <= hi)
     return series.values[sel].mean(axis=0) if sel.any() else np.full(series.values.shape[1:], math.nan)
+
+
+def ripple_free_mean(series, lo: float, hi: float, period_s: float) -> np.ndarray:
+    """Mean of a series over [lo, hi] without the ripple of period ``period_s``: the mean of
+    its one-period moving average, centred, over [lo + T/2, hi - T/2] (a trapezoidal weight;
+    it uses no sample outside [lo, hi]). A plain mean over a window that is not a whole
+    number of periods carries part of a ripple (the screws' power pulses twice a turn), and a
+    mean over whole periods jumps by a period as the window moves. Falls back to the plain
+    mean when the window is shorter than two periods (or ``period_s`` is 0); the window is cut
+    to the series' time span first (the mocap's stamps may run later than the power's)."""
+    if series is None or not len(series):
+        return np.array(math.nan)
+    t, v = series.t_s, series.values.reshape(len(series.t_s), -1).astype(float)
+    hi = min(hi, float(t[-1]))
+    lo = max(lo, float(t[0]))
+    if not (period_s > 0.0 and hi - lo >= 2.0 * period_s):
+        return _mean_in(series, lo, hi)
+    cum = np.concatenate([np.zeros((1, v.shape[1])), np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t)[:, None], axis=0)])
+    a, b = lo + 0.5 * period_s, hi - 0.5 * period_s
+    grid = np.linspace(a, b, max(50, int(20 * (b - a) / period_s)))
+
+    def integral(x):
+        return np.column_stack([np.interp(x, t, cum[:, k]) for k in range(cum.shape[1])])
+
+    smoothed = (integral(grid + 0.5 * period_s) - integral(grid - 0.5 * period_s)) / period_s
+    return np.trapezoid(smoothed, grid, axis=0).reshape(series.values.shape[1:]) / (b - a)
 
 
 def _slope(t, y, lo, hi) -> float:
@@ -134,7 +163,8 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
     row["no_slip_velocity_m_s"] = cond.pitch_m * rpm / 60.0
     row["travel_ratio"] = st.velocity_m_s / row["no_slip_velocity_m_s"] if st.reached else math.nan
     row["slip"] = 1.0 - row["travel_ratio"]
-    row["power_w"] = float(np.sum(_mean_in(rec.screw_power, lo, hi)))  # both screws
+    pulse_s = 30.0 / abs(rpm) if math.isfinite(rpm) and rpm else 0.0
+    row["power_w"] = float(np.sum(ripple_free_mean(rec.screw_power, lo, hi, pulse_s)))  # both screws
     row["truth_velocity_m_s"] = row["truth_com_velocity_m_s"] = math.nan
     gt = rec.ground_truth
     if gt is not None and st.reached and len(gt) >= 2:

@@ -109,6 +109,10 @@ def dem_terrain(dem_factory: Callable[[list[MeshBody]], DemSimulation], coupling
 
 
 MotorTorque = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+# (state, inertia) -> (6 + k,) generalised forces on the craft from outside the terrain and the
+# drive (a tether, a user's plug-in force): force [N] and torque about the centre of mass [N m]
+# in the world frame, axial torque on each rotor [N m]; held over the coming interval
+ExternalLoad = Callable[[rb.CraftState, rb.CraftInertia], np.ndarray]
 
 
 class CoupledCraft:
@@ -116,15 +120,18 @@ class CoupledCraft:
 
     ``terrain_factory(meshes) -> Terrain`` builds the terrain around the craft's meshes (for the
     DEM: ``dem_terrain``). ``motor_torque(time_s, phi, phidot) -> (k,)`` gives each motor's
-    torque on its rotor [N m] over the coming interval (the drive chain adapter).
+    torque on its rotor [N m] over the coming interval (the drive chain adapter);
+    ``external_load`` (``ExternalLoad``) any other load on the craft.
     """
 
     def __init__(self, terrain_factory: Callable[[list[MeshBody]], Terrain], parts: list[CraftPart],
-                 inertia: rb.CraftInertia, state: rb.CraftState, motor_torque: MotorTorque):
+                 inertia: rb.CraftInertia, state: rb.CraftState, motor_torque: MotorTorque,
+                 external_load: ExternalLoad | None = None):
         self.parts = list(parts)
         self.inertia = inertia
         self.state = state
         self.motor_torque = motor_torque
+        self.external_load = external_load
         self.meshes = [MeshBody(p.geometry, p.material, mass_kg=inertia.mass_kg, kinematic=True)
                        for p in self.parts]
         self._place_meshes()
@@ -174,7 +181,7 @@ class CoupledCraft:
                 q[6 + k] += wrench[i, 3:] @ (R @ np.asarray(self.inertia.rotors[k].axis, float))
         return q
 
-    def _terrain_load(self, motor):
+    def _terrain_load(self, motor, q_external):
         """One terrain interval: force, torque about the craft's centre of mass and the axial
         torque on each rotor (the mean of the interval; made linearly implicit where the terrain
         gives a damping matrix, module doc)."""
@@ -188,7 +195,7 @@ class CoupledCraft:
                 self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C)
             C, A_inv = self._implicit
             q_other = np.concatenate([self.inertia.mass_kg * np.asarray(self.terrain.gravity, float), np.zeros(3),
-                                      motor])
+                                      motor]) + q_external
             du = A_inv @ (self.terrain.interval_s * (q_terrain + q_other))
             q_terrain = q_terrain - C @ du
         self.last_part_force = load.wrench[:, :3]
@@ -199,9 +206,11 @@ class CoupledCraft:
         for _ in range(n_intervals):
             t0 = self.state.time_s
             motor = np.asarray(self.motor_torque(t0, self.state.phi, self.state.phidot), float)
-            force, torque, rotor = self._terrain_load(motor)
-            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, force, torque, rotor,
-                                 motor, self.terrain.gravity)
+            q_external = (np.zeros(6 + len(motor)) if self.external_load is None
+                          else np.asarray(self.external_load(self.state, self.inertia), float))
+            force, torque, rotor = self._terrain_load(motor, q_external)
+            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, force + q_external[:3],
+                                 torque + q_external[3:6], rotor + q_external[6:], motor, self.terrain.gravity)
             self.last_wrench = np.concatenate([force, torque])
             self.last_rotor_torque = rotor
             self.last_motor_torque = motor

@@ -19,7 +19,7 @@ from .encoder import EncoderState
 from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame,
                        motor_speeds_command, pwm_to_power, update_pid)
 from .motor import GearmotorParams, motor_constants, motor_torque_nm, reflected_inertia_kg_m2
-from .sabertooth import (SabertoothParams, clamp_power, motor_packet, parse_packet, power_to_voltage,
+from .sabertooth import (SabertoothParams, clamp_power, duty, motor_packet, parse_packet, power_to_voltage,
                          signed_power)
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
@@ -31,6 +31,13 @@ class DriveParams(Params):
     motor: GearmotorParams = Field(default_factory=GearmotorParams)
     driver: SabertoothParams = Field(default_factory=SabertoothParams)
     firmware: FirmwareParams = Field(default_factory=FirmwareParams)
+    # Encoder counts per screw revolution the host software converts rpm with; None: the
+    # motor's exact value. It differs when the gearbox's true ratio is not the catalogue one.
+    host_counts_per_rev: float | None = Field(None, gt=0.0)
+
+    @property
+    def host_cpr(self) -> float:
+        return self.host_counts_per_rev or self.motor.counts_per_output_rev
 
 
 @dataclass
@@ -84,7 +91,7 @@ def check_rpm(params: DriveParams, rpm: float) -> float:
 def command_rpm(params: DriveParams, state: DriveState, rpm: float) -> int:
     """Send a set-point as the host does (``m <ticks per frame>``); returns the ticks sent."""
     rpm = check_rpm(params, rpm)
-    ticks = host_ticks_per_frame(rpm, params.motor.counts_per_output_rev, params.firmware.host_loop_rate_hz)
+    ticks = host_ticks_per_frame(rpm, params.host_cpr, params.firmware.host_loop_rate_hz)
     state.rpm_setpoint = rpm
     state.last_command_ns = state.time_ns
     if not motor_speeds_command(state.pid, ticks, state.encoder.ticks):
@@ -128,8 +135,11 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
     state.joint_angle_rad = joint_angle_rad
     _firmware_tick(params, state)
-    voltage_v = power_to_voltage(state.power, params.driver.supply_v)
-    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, motor_constants(params.motor))
+    drv = params.driver
+    voltage_v = power_to_voltage(state.power, drv.supply_v)
+    # the bus sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series
+    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, motor_constants(params.motor),
+                                           duty(state.power) ** 2 * drv.source_resistance_ohm, drv.current_limit_a)
     sample = DriveSample(time_s=state.time_ns * 1e-9, screw_angle_rad=joint_angle_rad,
                          screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_a,
                          joint_torque_nm=torque_nm, mech_power_w=torque_nm * joint_speed_rad_s,

@@ -105,10 +105,15 @@ def motor_constants(p: GearmotorParams) -> MotorConstants:
                           efficiency=_implied_efficiency(p))
 
 
-def motor_torque_nm(voltage_v: float, shaft_speed_rad_s: float, c: MotorConstants) -> tuple[float, float]:
-    """Output-shaft torque [N m] and winding current [A] at a terminal voltage and output speed."""
+def motor_torque_nm(voltage_v: float, shaft_speed_rad_s: float, c: MotorConstants,
+                    series_resistance_ohm: float = 0.0, current_limit_a: float | None = None) -> tuple[float, float]:
+    """Output-shaft torque [N m] and winding current [A] at a terminal voltage and output speed.
+    ``series_resistance_ohm``: resistance in series with the winding (a sagging supply seen
+    through the driver); ``current_limit_a``: the driver holds the current under it."""
     w_m = c.gear_ratio * shaft_speed_rad_s
-    current_a = (voltage_v - c.k_e_v_s_rad * w_m) / c.resistance_ohm
+    current_a = (voltage_v - c.k_e_v_s_rad * w_m) / (c.resistance_ohm + series_resistance_ohm)
+    if current_limit_a is not None and abs(current_a) > current_limit_a:
+        current_a = math.copysign(current_limit_a, current_a)
     if w_m != 0.0:
         tau_m = c.k_t_nm_a * (current_a - math.copysign(c.friction_current_a, w_m))
     else:

@@ -34,6 +34,13 @@ class SabertoothParams(Params):
     supply_v: float = Field(12.0, ge=6.0, le=24.0)  # 2x12 input range (6-24 V nominal)
     address: int = Field(128, ge=128, le=135)  # DIP-switch address, 128 by default
     motor: Literal[1, 2] = 1
+    # Resistance between the supply and the driver (bench-supply leads, the tether's wires,
+    # connectors) [ohm]: the bus sags by R I_bus under load. 0 = a stiff supply.
+    source_resistance_ohm: float = Field(0.0, ge=0.0, le=20.0)
+    # Current limit of the channel [A]: the driver lowers the voltage so the motor current stays
+    # under it. None = no limit below what the motor can draw (the 2x12's own limit, 12 A,
+    # is above the gearmotor's 5.5 A stall current).
+    current_limit_a: float | None = Field(None, gt=0.0, le=100.0)
 
 
 def clamp_power(power: int) -> int:
@@ -80,3 +87,8 @@ def signed_power(command: int, data: int) -> tuple[int, int]:
 def power_to_voltage(power: int, supply_v: float) -> float:
     """Average motor voltage of a signed power (linear PWM): quantized in steps of supply/127."""
     return supply_v * power / FULL_SCALE
+
+
+def duty(power: int) -> float:
+    """PWM duty cycle of a signed power, in [0, 1]."""
+    return abs(power) / FULL_SCALE

@@ -279,9 +279,11 @@ class RftTerrain:
     def __init__(self, params: RftParams, meshes, gravity_m_s2):
         self.params = params
         self.gravity = np.asarray(gravity_m_s2, float)
-        self.g = float(np.linalg.norm(self.gravity))
+        # the stresses scale with the weight of the grains above a depth: gravity's component
+        # normal to the surface (all of it on a level bed)
+        self.g = float(-self.gravity[2])
         if not self.g > 0.0:
-            raise ValueError("terrain.rft: gravity must be non-zero (RFT stresses scale with rho g)")
+            raise ValueError("terrain.rft: gravity must point into the bed (RFT stresses scale with rho g)")
         self.interval_s = params.interval_s
         self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces) for m in meshes]
         self._work = [(np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)),

@@ -1,0 +1,126 @@
+"""``screw-vehicle-sim model VERB MODEL --measurements SOURCE``: the model-versus-measurement
+workflow from the command line (``python -m screw_vehicle_sim.diagnosis`` is the same).
+
+    compare   run the model at every measured condition: misfit, where it fails, residual plot
+    diagnose  rank the candidate effects by how much of the misfit each explains
+    add EFF   fit effect EFF into the model, accept it or not (held-out, BIC/AIC, LR test)
+    report    the loop (compare, diagnose, add the best while one is accepted) and its report
+    effects   list the effects the registry holds (built-ins and plug-ins)
+
+MODEL: a model file (``diagnosis.model.ModelSpec``; a name in config/ or a path). SOURCE: a
+trial table (.csv), ``paper`` (the paper's experiments, paper_reference.yaml), or recordings
+(.mcap files / rosbag2 folders). Everything goes to ``--out``: report.md, figures, summary.json
+and the final model.yaml (the input model with the accepted effects, ready to run again).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from ..errors import ConfigError, ScrewSimError
+from .measurements import MeasurementSet
+from .model import Model, Predictor, load_model_spec
+from .report import plot_residuals, write_report
+from .workflow import add_effect, compare, diagnose, improve
+
+log = logging.getLogger(__name__)
+
+
+def load_measurements(sources: list[str], outputs: list[str]) -> MeasurementSet:
+    if sources == ["paper"]:
+        from ..analysis.pipeline import load_paper_reference
+
+        ref = load_paper_reference()
+        if ref is None:
+            raise ConfigError("measurements: paper_reference.yaml not found (shared/reference/ above the "
+                              "working folder)")
+        return MeasurementSet.from_paper(ref)
+    if len(sources) == 1 and sources[0].endswith(".csv"):
+        return MeasurementSet.from_csv(sources[0], tuple(outputs))
+    missing = [s for s in sources if not Path(s).exists()]
+    if missing:
+        raise ConfigError(f"measurements: not found: {', '.join(missing)}")
+    return MeasurementSet.from_recordings(sources, tuple(outputs))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="screw-vehicle-sim model", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("verb", choices=["compare", "diagnose", "add", "report", "effects"])
+    ap.add_argument("model", help="model file (name in config/ or path)")
+    ap.add_argument("effect", nargs="?", help="the effect to add (verb add)")
+    ap.add_argument("--measurements", nargs="+", default=[], help="trial table .csv, 'paper', or recordings")
+    ap.add_argument("--outputs", nargs="+", default=["velocity_m_s", "power_w"],
+                    help="measured outputs to compare (velocity_m_s, power_w, screw_rpm)")
+    ap.add_argument("--out", default="model_out", help="output folder (default: model_out)")
+    ap.add_argument("--workers", type=int, default=1, help="processes running the model (default 1)")
+    ap.add_argument("--cache", help="folder caching the model's runs (by content hash)")
+    ap.add_argument("--max-effects", type=int, default=3, help="report: effects to add at most (default 3)")
+    ap.add_argument("--top", type=int, default=3, help="candidates fitted for real per round (default 3)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        return _run(args)
+    except ScrewSimError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _run(args) -> int:
+    spec = load_model_spec(args.model)
+    model = Model.from_spec(spec)
+    if args.verb == "effects":
+        for row in model.registry.table():
+            print(f"{row['name']:22s} {row['acts_on']:13s} {','.join(row['backends']):8s} "
+                  f"{'; '.join(row['parameters'])}\n    {row['meaning']}")
+        return 0
+    if not args.measurements:
+        raise ConfigError("--measurements: give a trial table (.csv), 'paper' or recordings")
+    meas = load_measurements(args.measurements, args.outputs)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
+        if args.verb == "report":
+            steps = improve(model, meas, predictor, max_effects=args.max_effects, top=args.top)
+            path = write_report(steps, out, spec)
+            print(path.read_text())
+            return 0
+        comparison = compare(model, meas, predictor)
+        if args.verb == "compare":
+            plot_residuals(comparison, comparison, out / "residuals.png")
+            (out / "compare.json").write_text(json.dumps(comparison.summary() | {"failures": comparison.failures()},
+                                                         indent=2, default=float))
+            print(json.dumps(comparison.summary(), indent=2, default=float))
+            print("\n".join(comparison.failures()) or "no failure beyond noise")
+            return 0
+        if args.verb == "diagnose":
+            d = diagnose(comparison, predictor, top=args.top)
+            rows = [dict(effect=c.name, acts_on=c.acts_on, screening_delta_chi2=c.linear_delta_chi2,
+                         fitted_delta_chi2=c.delta_chi2 if c.fit else None,
+                         values=c.fit.effects if c.fit else c.linear_values) for c in d.candidates]
+            (out / "diagnosis.json").write_text(json.dumps(dict(verdict=d.verdict, ranking=rows, confounded=d.confounded,
+                                                                warnings=d.warnings, structure=d.structure),
+                                                           indent=2, default=str))
+            print(d.verdict)
+            for r in rows:
+                print(f"  {r['effect']:22s} screening {r['screening_delta_chi2']:9.1f}  fitted "
+                      f"{'' if r['fitted_delta_chi2'] is None else round(r['fitted_delta_chi2'], 1)}")
+            return 0
+        if not args.effect:
+            raise ConfigError("add: name the effect to add (see: model effects)")
+        dec = add_effect(comparison, args.effect, predictor)
+        (out / "decision.json").write_text(json.dumps(dict(effect=dec.effect, accepted=dec.accepted,
+                                                           criteria=dec.criteria, figures=dec.figures,
+                                                           values=dec.fit.effects, stderr=dec.fit.stderr),
+                                                      indent=2, default=float))
+        print(f"{dec.effect}: {'accepted' if dec.accepted else 'not accepted'} ({dec.reasons()})")
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

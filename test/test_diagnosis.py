@@ -1,0 +1,174 @@
+"""Model versus measurement (screw_vehicle_sim.diagnosis): effects, measurement sets, and twin
+experiments with hidden effects: the simulator with an effect the model lacks is the truth,
+measured with trial-to-trial bed scatter, mocap jitter and integer encoders."""
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from screw_vehicle_sim.diagnosis.effects import BUILTIN, Effect, Parameter, Registry
+from screw_vehicle_sim.diagnosis.measurements import MeasurementSet
+from screw_vehicle_sim.diagnosis.model import Model, Predictor, load_model_spec
+from screw_vehicle_sim.diagnosis.report import write_report
+from screw_vehicle_sim.diagnosis.twin import twin_measurements
+from screw_vehicle_sim.diagnosis.workflow import compare, improve
+from screw_vehicle_sim.errors import ConfigError
+
+CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P4", "P6", "P8") for r in (45, 75, 105)]
+
+
+# ----------------------------------------------------------------- effects and measurement sets
+
+def test_registry_has_ten_builtin_effects_with_a_valid_off_value_each():
+    reg = Registry(entry_point_plugins=False)
+    assert len(BUILTIN) >= 10
+    for cls in BUILTIN:
+        assert cls.meaning(), cls.name
+        for p in cls.parameters:
+            assert p.lower <= p.off <= p.upper and p.probe != p.off
+    assert len(reg.names("rft")) >= 10
+
+
+def test_effect_values_out_of_range_name_the_field_and_range():
+    model = Model.from_spec(load_model_spec("model_rft"))
+    with pytest.raises(ConfigError, match=r"effects.tether_drag.force_n: must be a finite number in \[0, 2\] N"):
+        model.with_effects({"tether_drag": {"force_n": float("nan")}})
+    with pytest.raises(ConfigError, match="unknown effect 'nope'"):
+        model.with_effects({"nope": {}})
+    with pytest.raises(ConfigError, match="not available on terrain 'rft'"):
+        model.with_effects({"bed_width": {"width_scale": 0.8}})
+
+
+def test_an_effect_at_its_off_value_is_the_model_without_it():
+    model = Model.from_spec(load_model_spec("model_rft"))
+    at_off = model.with_effects({"gear_ratio_error": {"ratio_scale": 1.0}, "tether_drag": {"force_n": 0.0}})
+    assert at_off.effects == {}
+    assert at_off.task(CONDITIONS[0], 0) == model.task(CONDITIONS[0], 0)
+    on = model.with_effects({"gear_ratio_error": {"ratio_scale": 1.05}})
+    cfg = on.task(CONDITIONS[0], 0)["config"]["craft"]["drive"]
+    assert cfg["motor"]["gear_ratio"] == pytest.approx(52.5) and cfg["host_counts_per_rev"] == pytest.approx(3200)
+
+
+class Cable(Effect):
+    """A test plug-in."""
+
+    name = "cable"
+    acts_on = "craft forces"
+    parameters = (Parameter("force_n", "N", 0.0, 0.0, 1.0, 0.1),)
+
+
+def test_a_user_effect_registers_by_module_path_without_touching_the_package():
+    reg = Registry(entry_point_plugins=False)
+    assert "bulldozing" not in reg
+    reg.load("test.effect_plugins:Bulldozing")
+    assert reg["bulldozing"].acts_on == "craft forces"
+    reg.add(Cable)
+    with pytest.raises(ConfigError, match="must be 'package.module:Class'"):
+        reg.load("no_colon")
+    with pytest.raises(ConfigError, match="not a subclass"):
+        reg.add(dict)
+
+
+def test_pooled_scatter_recovers_the_trial_noise():
+    rng = np.random.default_rng(3)
+    rows = []
+    for s in ("P4", "P6", "P8"):
+        for rpm in (30, 60, 90, 120):
+            v = 0.4e-3 * rpm * {"P4": 1.0, "P6": 1.5, "P8": 2.0}[s]
+            rows += [dict(screw=s, rpm=rpm, gravity="earth", velocity_m_s=v * (1 + 0.05 * rng.normal()))
+                     for _ in range(4)]
+    m = MeasurementSet.from_trials(rows, ("velocity_m_s",))
+    assert len(m) == 12 and (m.n == 4).all()
+    rel = m.pooled_std()[:, 0] / m.mean[:, 0]
+    assert rel == pytest.approx(0.05, rel=0.3)  # 36 degrees of freedom: within 30 %
+
+
+def test_the_papers_experiments_load_as_a_measurement_set():
+    from screw_vehicle_sim.analysis.pipeline import load_paper_reference
+
+    ref = load_paper_reference()
+    if ref is None:
+        pytest.skip("shared/reference/paper_reference.yaml not found")
+    m = MeasurementSet.from_paper(ref)
+    p4 = [c for c in m.conditions if c["screw"] == "P4"]
+    assert min(c["rpm"] for c in p4) == 45  # P4 could not start at 30 rpm
+    i = m.conditions.index({"screw": "P8", "rpm": 120.0, "gravity": "earth"})
+    assert m.mean[i, 0] == pytest.approx(0.855 * 120 * 1e-3)
+    assert m.sem()[i, 0] == pytest.approx(1.9e-3)
+
+
+# ----------------------------------------------------------------- twin experiments
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    spec = load_model_spec("model_rft")
+    with Predictor(workers=2, cache_dir=tmp_path_factory.mktemp("model_cache")) as predictor:
+        yield SimpleNamespace(spec=spec, model=Model.from_spec(spec), predictor=predictor)
+
+
+def _twin(lab, hidden: dict, model: Model | None = None):
+    truth = (model or lab.model).with_effects(hidden)
+    meas = twin_measurements(truth, CONDITIONS, lab.predictor, trials=3, seed=1)
+    return truth, meas
+
+
+@pytest.mark.parametrize("effect, parameter, value", [
+    ("tether_drag", "force_n", 0.25),
+    ("payload_mass", "added_mass_kg", 0.15),
+    ("screw_friction", "delta_friction", 0.08),
+    ("bed_packing", "resistance_scale", 1.3),
+])
+def test_a_hidden_effect_is_found_fitted_and_the_error_falls(lab, effect, parameter, value):
+    truth, meas = _twin(lab, {effect: {parameter: value}})
+    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    first = steps[0]
+    assert first.diagnosis.candidates[0].name == effect, [c.name for c in first.diagnosis.candidates[:3]]
+    dec = first.decision
+    assert dec.accepted, dec.reasons()
+    f = dec.figures
+    assert f["holdout_after"] <= 0.3 * f["holdout_before"], dec.reasons()  # held-out error falls >= 70 %
+    noise_floor = compare(truth, meas, lab.predictor).chi2_red  # the true model's own misfit
+    assert dec.fit.comparison.chi2_red <= 2.0 * max(1.0, noise_floor)
+    lo, hi = dec.fit.interval95(effect, parameter)
+    assert lo <= value <= hi, (lo, dec.fit.effects, hi)
+
+
+def test_null_twin_accepts_nothing(lab):
+    _, meas = _twin(lab, {})
+    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    assert all(s.decision is None or not s.decision.accepted for s in steps)
+    assert "none of the candidates" in steps[0].diagnosis.verdict
+
+
+def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(lab):
+    # a gearbox ratio 8 % above the catalogue's and a lower grain drag both slow the craft and
+    # cut its power alike on this grid
+    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.08}})
+    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    d = steps[0].diagnosis
+    pairs = [set(e["pair"]) for e in d.confounded]
+    assert {"gear_ratio_error", "grain_shape"} in pairs, d.confounded
+    assert not steps[0].decision.accepted  # no confident pick between them
+    entry = d.confounded[pairs.index({"gear_ratio_error", "grain_shape"})]
+    assert entry["suggest"] is not None and entry["suggest"] not in CONDITIONS
+    assert entry["separation_sigma"] >= 2.0
+
+
+def test_an_out_of_library_effect_is_not_explained_until_its_plug_in_is_registered(lab, tmp_path):
+    user_spec = lab.spec.model_copy(update={"plugins": ["test.effect_plugins:Bulldozing"]})
+    user = Model.from_spec(user_spec)
+    _, meas = _twin(lab, {"bulldozing": {"drag_coefficient": 60.0}}, model=user)
+    before = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    assert all(s.decision is None or not s.decision.accepted for s in before), before[0].decision.reasons()
+    assert "none of the candidates" in before[0].diagnosis.verdict
+    assert any("velocity_m_s" in line for line in before[0].diagnosis.structure)
+    after = improve(user, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    dec = after[0].decision
+    assert after[0].diagnosis.candidates[0].name == "bulldozing" and dec.accepted, dec.reasons()
+    assert dec.fit.comparison.chi2 < 0.2 * after[0].comparison.chi2
+    report = write_report(after, tmp_path / "report", user_spec).read_text()
+    assert "Decision on **bulldozing**: ACCEPTED" in report
+    assert (tmp_path / "report" / "error.png").stat().st_size > 0
+    assert (tmp_path / "report" / "residuals.png").stat().st_size > 0
+    assert math.isfinite(dec.fit.effects["bulldozing"]["drag_coefficient"])
