@@ -172,3 +172,26 @@ def test_an_out_of_library_effect_is_not_explained_until_its_plug_in_is_register
     assert (tmp_path / "report" / "error.png").stat().st_size > 0
     assert (tmp_path / "report" / "residuals.png").stat().st_size > 0
     assert math.isfinite(dec.fit.effects["bulldozing"]["drag_coefficient"])
+
+
+def test_a_slope_pulls_the_craft_back_as_a_force_of_its_weight_component_does():
+    # on a bed tilted by a, gravity's component m g sin a along the bed acts at the centre of
+    # mass; that force applied on a level bed (craft.coupling.ExternalLoad) must leave the craft
+    # at the same steady velocity (the normal load differs by cos a, 4e-5 at 0.5 deg)
+    from screw_vehicle_sim.runs import RunConfig, run
+
+    model = Model.from_spec(load_model_spec("model_rft"))
+    cond = {"screw": "P6", "rpm": 75.0, "gravity": "earth"}
+    level = RunConfig.model_validate(model.task(cond, 0)["config"]).with_overrides(duration_s=1.5)
+    sloped = level.with_overrides(slope_deg=0.5)
+
+    def pull(craft):
+        q = np.zeros(6 + len(craft.inertia.rotors))
+        q[0] = -craft.inertia.mass_kg * 9.81 * math.sin(math.radians(0.5))
+        return lambda state, inertia: q
+
+    v_level = run(level, progress=False).summary["steady_velocity_m_s"]
+    v_slope = run(sloped, progress=False).summary["steady_velocity_m_s"]
+    v_pull = run(level, progress=False, external_load=pull).summary["steady_velocity_m_s"]
+    assert v_slope < 0.97 * v_level
+    assert v_slope == pytest.approx(v_pull, rel=0.01)

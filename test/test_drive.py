@@ -161,3 +161,42 @@ def test_bad_params_name_field_and_range():
         validate(GearmotorParams, {"stall_torque_nm": 4.0})
     with pytest.raises(ConfigError, match=r"dt_s: must be a finite number > 0"):
         step(P, new_state(P), float("nan"), 0.0, 0.0)
+
+
+def test_a_current_limit_caps_the_stall_torque_on_the_datasheet_line():
+    # torque is linear in current above the no-load current: capped at I_lim it is
+    # stall torque x (I_lim - I_0) / (I_stall - I_0)
+    m = P.motor
+    torque, current = motor_torque_nm(m.rated_v, 0.0, C, current_limit_a=2.0)
+    assert current == pytest.approx(2.0)
+    assert torque == pytest.approx(m.stall_torque_nm * (2.0 - m.no_load_current_a)
+                                   / (m.stall_current_a - m.no_load_current_a), rel=1e-9)
+
+
+def test_a_sagging_supply_adds_its_resistance_at_full_duty():
+    # the bus sags by R_s I_bus; at full duty I_bus is the motor current, so the stall current
+    # is V / (R_winding + R_s)
+    params = validate(DriveParams, {"driver": {"source_resistance_ohm": 2.0}})
+    state = new_state(params)
+    command_rpm(params, state, params.motor.no_load_rpm)
+    last = run_on_joint(params, state, bench_joint(params, SCREW_INERTIA_KG_M2), 1.0, held=True)[-1]
+    r_winding = P.motor.rated_v / P.motor.stall_current_a
+    duty = abs(last.power) / 127
+    assert last.current_a == pytest.approx(duty * P.motor.rated_v / (r_winding + duty ** 2 * 2.0), rel=1e-6)
+
+
+def test_a_gear_ratio_off_the_catalogue_slows_the_screw_while_the_encoders_report_the_set_point():
+    m = P.motor
+    true = m.model_copy(update={"gear_ratio": 52.5, "no_load_rpm": m.no_load_rpm / 1.05,
+                                "stall_torque_nm": m.stall_torque_nm * 1.05})
+    params = P.model_copy(update={"motor": true, "host_counts_per_rev": m.counts_per_output_rev})
+    state, joint = new_state(params), bench_joint(params, SCREW_INERTIA_KG_M2)
+    samples = []
+    for _ in range(50):
+        command_rpm(params, state, 60.0)
+        samples += run_on_joint(params, state, joint, 0.1)
+    assert _mean_rpm(samples, 2.0) == pytest.approx(60.0 / 1.05, rel=0.02)
+    late = [s for s in samples if s.time_s >= 2.0]
+    rpm_from_ticks = ((late[-1].encoder_ticks - late[0].encoder_ticks) / params.host_cpr
+                      / (late[-1].time_s - late[0].time_s) * 60.0)
+    assert rpm_from_ticks == pytest.approx(60.0, rel=0.02)
