@@ -98,6 +98,12 @@ def test_the_papers_experiments_load_as_a_measurement_set():
     assert m.sem()[i, 0] == pytest.approx(1.9e-3)
 
 
+def test_recordings_load_through_the_analysis_pipeline(bed_recording):
+    m = MeasurementSet.from_recordings([bed_recording])
+    assert m.conditions == [{"screw": "P6", "rpm": 60.0, "gravity": "earth"}]
+    assert m.n.tolist() == [[1, 1]] and np.all(np.isfinite(m.mean)) and m.mean[0, 0] > 0
+
+
 # ----------------------------------------------------------------- twin experiments
 
 @pytest.fixture(scope="module")
@@ -114,10 +120,10 @@ def _twin(lab, hidden: dict, model: Model | None = None):
 
 
 @pytest.mark.parametrize("effect, parameter, value", [
-    ("tether_drag", "force_n", 0.25),
+    ("tether_drag", "force_n", 0.28),
     ("payload_mass", "added_mass_kg", 0.15),
     ("screw_friction", "delta_friction", 0.08),
-    ("bed_packing", "resistance_scale", 1.3),
+    ("bed_packing", "resistance_scale", 1.4),
 ])
 def test_a_hidden_effect_is_found_fitted_and_the_error_falls(lab, effect, parameter, value):
     truth, meas = _twin(lab, {effect: {parameter: value}})

@@ -112,6 +112,19 @@ def _put(data: dict, dotted: str, value) -> None:
     data[parts[-1]] = value
 
 
+class FieldEffect(Effect):
+    """An effect that offsets (``mode = "add"``) or scales (``mode = "scale"``) one dotted
+    ``field`` of the run configuration (or of ``mocap``) by its one parameter."""
+
+    field: ClassVar[str]
+    mode: ClassVar[str] = "add"
+
+    def configure(self, data, values):
+        (value,) = values.values()
+        old = _get(data, self.field)
+        _put(data, self.field, old + value if self.mode == "add" else old * value)
+
+
 # --------------------------------------------------------------------------- built-ins
 
 class TetherDrag(Effect):
@@ -147,7 +160,7 @@ class TetherDrag(Effect):
         return load
 
 
-class BedSlope(Effect):
+class BedSlope(FieldEffect):
     """The bed's surface is not level along the direction of travel (a tank on an uneven lab
     floor, a surface levelled by hand): the craft drives up (positive) or down a slope, and a
     component g sin(slope) of gravity pulls it back. RFT only (a DEM bed would have to be
@@ -157,12 +170,10 @@ class BedSlope(Effect):
     acts_on = "bed"
     parameters = (Parameter("slope_deg", "deg", 0.0, -10.0, 10.0, 0.5),)
     backends = frozenset({"rft"})
-
-    def configure(self, data, values):
-        _put(data, "run.slope_deg", _get(data, "run.slope_deg") + values["slope_deg"])
+    field = "run.slope_deg"
 
 
-class PayloadMass(Effect):
+class PayloadMass(FieldEffect):
     """The craft weighs more (or less) than the model's mass budget: cables, glue, screws and
     beads caught in the pontoons, the tether's weight on the craft. Heavier, it sinks deeper,
     which changes both the screws' thrust and the bed's resistance."""
@@ -170,12 +181,10 @@ class PayloadMass(Effect):
     name = "payload_mass"
     acts_on = "craft forces"
     parameters = (Parameter("added_mass_kg", "kg", 0.0, -0.3, 1.5, 0.15),)
-
-    def configure(self, data, values):
-        _put(data, "craft.chassis_mass_kg", _get(data, "craft.chassis_mass_kg") + values["added_mass_kg"])
+    field = "craft.chassis_mass_kg"
 
 
-class ScrewFriction(Effect):
+class ScrewFriction(FieldEffect):
     """Grain-screw friction differs from the glass-ABS coefficient of the paper's Table 1
     (0.174): printed ABS is ridged along its layers and wears, and friction on the flights
     sets both how hard the screw pulls and how much torque it takes. RFT only here (on the DEM
@@ -185,12 +194,10 @@ class ScrewFriction(Effect):
     acts_on = "contact law"
     parameters = (Parameter("delta_friction", "-", 0.0, -0.15, 0.8, 0.1),)
     backends = frozenset({"rft"})
-
-    def configure(self, data, values):
-        _put(data, "rft.friction", _get(data, "rft.friction") + values["delta_friction"])
+    field = "rft.friction"
 
 
-class BedPacking(Effect):
+class BedPacking(FieldEffect):
     """The bed is packed denser or looser than the one the terrain was calibrated on (the
     paper re-mixed the beads by hand after every trial): granular resistance grows steeply
     with packing fraction, and Li et al. (2013) capture the change by one scale factor of all
@@ -200,13 +207,11 @@ class BedPacking(Effect):
     acts_on = "bed"
     parameters = (Parameter("resistance_scale", "-", 1.0, 0.3, 3.0, 1.2),)
     backends = frozenset({"rft"})
-
-    def configure(self, data, values):
-        _put(data, "rft.penetration_coefficient",
-             _get(data, "rft.penetration_coefficient") * values["resistance_scale"])
+    field = "rft.penetration_coefficient"
+    mode = "scale"
 
 
-class GrainShape(Effect):
+class GrainShape(FieldEffect):
     """The real beads are not the model's grains (the paper's are two overlapping spheres,
     aspect 1.1; a coarse model's are spheres): non-spherical, rougher grains interlock and
     resist shear (drag along a surface) more than normal penetration, which changes the ratio
@@ -216,12 +221,11 @@ class GrainShape(Effect):
     acts_on = "contact law"
     parameters = (Parameter("drag_scale", "-", 1.0, 0.3, 3.0, 1.2),)
     backends = frozenset({"rft"})
+    field = "rft.drag_factor"
+    mode = "scale"
 
-    def configure(self, data, values):
-        _put(data, "rft.drag_factor", _get(data, "rft.drag_factor") * values["drag_scale"])
 
-
-class InertialResistance(Effect):
+class InertialResistance(FieldEffect):
     """Speed-dependent resistance: grains set moving by the flights carry momentum, a stress
     rho (v.n)^2 on top of the quasi-static one (dynamic RFT, Agarwal et al. 2021). It grows
     with rpm and weighs more at low gravity, where the paper saw the scaling laws fail."""
@@ -230,12 +234,10 @@ class InertialResistance(Effect):
     acts_on = "terrain"
     parameters = (Parameter("inertial_coefficient", "-", 0.0, 0.0, 10.0, 1.0),)
     backends = frozenset({"rft"})
-
-    def configure(self, data, values):
-        _put(data, "rft.inertial_coefficient", _get(data, "rft.inertial_coefficient") + values["inertial_coefficient"])
+    field = "rft.inertial_coefficient"
 
 
-class SupplySag(Effect):
+class SupplySag(FieldEffect):
     """The 12 V reaches the driver through the tether's thin wires and a bench supply's
     leads: under load the bus sags by R I, so a motor near its voltage limit loses speed at
     high rpm and torque."""
@@ -243,10 +245,7 @@ class SupplySag(Effect):
     name = "supply_sag"
     acts_on = "drive chain"
     parameters = (Parameter("source_resistance_ohm", "ohm", 0.0, 0.0, 10.0, 1.0),)
-
-    def configure(self, data, values):
-        _put(data, "craft.drive.driver.source_resistance_ohm",
-             _get(data, "craft.drive.driver.source_resistance_ohm") + values["source_resistance_ohm"])
+    field = "craft.drive.driver.source_resistance_ohm"
 
 
 class CurrentLimit(Effect):
@@ -301,7 +300,7 @@ class MarkerOffset(Effect):
         markers["positions_m"] = [[x, y, z + dz] for x, y, z in markers["positions_m"]]
 
 
-class MocapLatency(Effect):
+class MocapLatency(FieldEffect):
     """The motion-capture stream is later than the model's instrument says (Motive's
     processing, the network, the driver's stamp at receive time): every pose is shifted in
     time. A steady velocity is blind to it; only time-resolved data can see it."""
@@ -309,12 +308,10 @@ class MocapLatency(Effect):
     name = "mocap_latency"
     acts_on = "instrument"
     parameters = (Parameter("extra_latency_s", "s", 0.0, 0.0, 0.5, 0.05),)
-
-    def configure(self, data, values):
-        _put(data, "mocap.latency_s", _get(data, "mocap.latency_s") + values["extra_latency_s"])
+    field = "mocap.latency_s"
 
 
-class BedWidth(Effect):
+class BedWidth(FieldEffect):
     """Sidewall effects: the bed is narrower than the one the model reproduces, so the walls
     confine the grains the screws push against (the paper shrank its DEM bed until no wall
     effect remained). DEM only (RFT is a half-space without walls)."""
@@ -323,9 +320,8 @@ class BedWidth(Effect):
     acts_on = "bed"
     parameters = (Parameter("width_scale", "-", 1.0, 0.5, 2.0, 0.8),)
     backends = frozenset({"dem"})
-
-    def configure(self, data, values):
-        _put(data, "bed.width_m", _get(data, "bed.width_m") * values["width_scale"])
+    field = "bed.width_m"
+    mode = "scale"
 
 
 BUILTIN: tuple[type[Effect], ...] = (TetherDrag, BedSlope, PayloadMass, ScrewFriction, BedPacking, GrainShape,

@@ -28,6 +28,7 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -100,9 +101,6 @@ class Model:
                 merged[name] = full
         return Model(self.spec, self.registry, merged)
 
-    def without(self, name: str) -> "Model":
-        return Model(self.spec, self.registry, {k: v for k, v in self.effects.items() if k != name})
-
     def label(self) -> str:
         if not self.effects:
             return "baseline"
@@ -149,40 +147,30 @@ def _class_path(cls) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
-_BASE_CACHE: dict[tuple[str, str], Any] = {}
-
-
+@lru_cache(maxsize=16)
 def _base_config(base: str, overrides_json: str):
+    """The model's run configuration: ``base`` with its dotted overrides (loaded once)."""
     from ..campaigns import config_at
     from ..runs import load_run_config
 
-    key = (base, overrides_json)
-    if key not in _BASE_CACHE:
-        cfg = load_run_config(base)
-        overrides = json.loads(overrides_json)
-        if overrides:
-            cfg = config_at(cfg, overrides)
-        _BASE_CACHE[key] = cfg
-    return _BASE_CACHE[key]
+    cfg = load_run_config(base)
+    overrides = json.loads(overrides_json)
+    return config_at(cfg, overrides) if overrides else cfg
 
 
 def task_key(task: dict) -> str:
     """Content hash of a run's task and the code revision that runs it (a cached result of
     other code is not taken)."""
-    from ..runs import git_revision
-
-    body = json.dumps({"task": task, "code": _revision(git_revision)}, sort_keys=True, separators=(",", ":"),
+    body = json.dumps({"task": task, "code": _code_revision()}, sort_keys=True, separators=(",", ":"),
                       default=float)
     return hashlib.sha256(body.encode()).hexdigest()[:20]
 
 
-_REVISION: list[str] = []
+@lru_cache(maxsize=1)
+def _code_revision() -> str:
+    from ..runs import git_revision
 
-
-def _revision(git_revision) -> str:
-    if not _REVISION:
-        _REVISION.append(git_revision())
-    return _REVISION[0]
+    return git_revision()
 
 
 # --------------------------------------------------------------------------- one run, observed

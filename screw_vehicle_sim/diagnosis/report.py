@@ -180,7 +180,7 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
         lines.append("None.")
     lines += ["", "![residuals before and after](residuals.png)", "", "## Provenance", "",
               f"- git revision {git_revision()}",
-              f"- model: `{json.dumps(spec.model_dump(mode='json')) if spec is not None else first.model.spec.model_dump_json()}`",
+              f"- model: `{(spec or first.model.spec).model_dump_json()}`",
               f"- measurement source: {meas.source}"]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     summary = dict(versions=[c.summary() for c in comps],

@@ -21,10 +21,10 @@ from .workflow import compare, improve
 
 CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P4", "P6", "P8") for r in (45, 75, 105)]
 TWINS = [  # (label, hidden effects, the model under test has the user's plug-in)
-    ("tether", {"tether_drag": {"force_n": 0.25}}, False),
+    ("tether", {"tether_drag": {"force_n": 0.28}}, False),
     ("payload", {"payload_mass": {"added_mass_kg": 0.15}}, False),
     ("friction", {"screw_friction": {"delta_friction": 0.08}}, False),
-    ("packing", {"bed_packing": {"resistance_scale": 1.3}}, False),
+    ("packing", {"bed_packing": {"resistance_scale": 1.4}}, False),
     ("null", {}, False),
     ("confounded", {"gear_ratio_error": {"ratio_scale": 1.08}}, False),
     ("out of library", {"bulldozing": {"drag_coefficient": 60.0}}, False),

@@ -82,7 +82,8 @@ class Comparison:
     @property
     def missing(self) -> list[str]:
         bad = (self.measurements.n > 0) & ~np.isfinite(self.prediction.mean)
-        return [f"{condition_label(self.measurements.conditions[i])} {self.outputs[j]}" for i, j in zip(*np.nonzero(bad))]
+        return [f"{condition_label(self.measurements.conditions[i])} {self.outputs[j]}"
+                for i, j in zip(*np.nonzero(bad))]
 
     @property
     def chi2(self) -> float:
@@ -203,8 +204,9 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
     updates of the Jacobian, steps halved when chi2 does not fall, the best model evaluated
     kept. ``jacobian``: the effects' fingerprints at the start (``fingerprint``; computed if not
     given); ``initial``: the values to try first (a screening's estimate); ``final_jacobian``:
-    take the standard errors from a fresh Jacobian at the result (``refine``). Steps are large (of the order of the probe values), so the jitter a steady-state
-    estimate has from run to run does not steer them, as it would a small finite difference."""
+    take the standard errors from a fresh Jacobian at the result (``refine``). Steps are large
+    (of the order of the probe values), so the jitter a steady-state estimate has from run to
+    run does not steer them, as it would a small finite difference."""
     model, meas = start.model, start.measurements
     names, params = [], []
     for name in effects:
@@ -359,21 +361,20 @@ def _linear_gain(F: np.ndarray, r: np.ndarray) -> tuple[float, np.ndarray]:
 class Response:
     """How an effect moves the predictions, in sigma units, over the used data: ``linear``
     (data, parameters) per unit of each parameter, the secant from its current value to its
-    probe (its *fingerprint*); for a one-parameter effect also ``quadratic`` (data,), per unit
-    squared, through a second point twice as far (or at the bound), so that the screening
-    sees a curving response (a drawbar-pull curve steepens as the load grows)."""
+    probe (its *fingerprint*); for a one-parameter effect also the quadratic through a second
+    point twice as far (or at the bound), change = ``tangent`` h + ``quadratic`` h^2, so that
+    the screening sees a curving response (a drawbar-pull curve steepens as the load grows)."""
 
     linear: np.ndarray
-    quadratic: np.ndarray | None
+    tangent: np.ndarray | None  # (data,) per unit at the current value
+    quadratic: np.ndarray | None  # (data,) per unit squared
     current: np.ndarray  # the parameters' current values
 
-    def change(self, delta: float) -> np.ndarray:
-        q = self.quadratic if self.quadratic is not None else 0.0
-        return self.linear[:, 0] * delta + q * delta * delta
-
     def slope(self, delta: float) -> np.ndarray:
-        q = self.quadratic if self.quadratic is not None else 0.0
-        return (self.linear[:, 0] + 2.0 * q * delta)[:, None]
+        """d prediction / d value (sigma units) ``delta`` away from the current value, (data, 1)."""
+        if self.quadratic is None:
+            return self.linear[:, :1]
+        return (self.tangent + 2.0 * self.quadratic * delta)[:, None]
 
 
 def response(model: Model, name: str, predictor: Predictor, comparison: Comparison) -> Response:
@@ -387,7 +388,7 @@ def response(model: Model, name: str, predictor: Predictor, comparison: Comparis
         pred = predictor.predict(model.with_effects({name: values}), meas.conditions, meas.outputs)
         return np.nan_to_num((pred.mean - comparison.prediction.mean) / comparison.sigma)[comparison.used]
 
-    cols, quad = [], None
+    cols, tangent, quad = [], None, None
     for p in cls.parameters:
         h1 = (p.probe if current[p.name] != p.probe else p.off) - current[p.name]
         d1 = change(current | {p.name: current[p.name] + h1})  # at the probe (or off)
@@ -398,7 +399,8 @@ def response(model: Model, name: str, predictor: Predictor, comparison: Comparis
             if abs(h2) > abs(h1) * 1.05:
                 d2 = change(current | {p.name: v2})
                 quad = (d2 / h2 - d1 / h1) / (h2 - h1)  # d = a h + b h^2 through both points
-    return Response(np.column_stack(cols), quad, np.array([current[p.name] for p in cls.parameters]))
+                tangent = d1 / h1 - quad * h1
+    return Response(np.column_stack(cols), tangent, quad, np.array([current[p.name] for p in cls.parameters]))
 
 
 def fingerprint(model: Model, name: str, predictor: Predictor, comparison: Comparison) -> np.ndarray:
@@ -414,7 +416,7 @@ def _screen(resp: Response, r: np.ndarray, J0, params) -> tuple[float, np.ndarra
         return _linear_gain(_project(J0, resp.linear), r)
     p = params[0]
     deltas = np.linspace(min(p.lower, p.upper), max(p.lower, p.upper), 401) - resp.current[0]
-    a, b = _project(J0, resp.linear)[:, 0], _project(J0, resp.quadratic[:, None])[:, 0]
+    a, b = _project(J0, resp.tangent[:, None])[:, 0], _project(J0, resp.quadratic[:, None])[:, 0]
     rest = r[None, :] - deltas[:, None] * a[None, :] - (deltas ** 2)[:, None] * b[None, :]
     chi = np.sum(rest ** 2, axis=1)
     k = int(np.argmin(chi))
