@@ -140,6 +140,18 @@ def test_a_hidden_effect_is_found_fitted_and_the_error_falls(lab, effect, parame
     assert lo <= value <= hi, (lo, dec.fit.effects, hi)
 
 
+def test_an_existing_effect_at_a_wrong_value_is_recalibrated(lab):
+    from screw_vehicle_sim.diagnosis.workflow import fit
+
+    _, meas = _twin(lab, {"payload_mass": {"added_mass_kg": 0.15}})
+    wrong = lab.model.with_effects({"payload_mass": {"added_mass_kg": 0.05}})
+    before = compare(wrong, meas, lab.predictor, n_params=1)
+    f = fit(before, lab.predictor, ["payload_mass"])
+    lo, hi = f.interval95("payload_mass", "added_mass_kg")
+    assert lo <= 0.15 <= hi and hi - lo < 0.02
+    assert f.comparison.chi2 < 0.1 * before.chi2 and f.comparison.n_params == 1  # refitted, not a new one
+
+
 def test_null_twin_accepts_nothing(lab):
     _, meas = _twin(lab, {})
     steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
@@ -173,8 +185,12 @@ def test_an_out_of_library_effect_is_not_explained_until_its_plug_in_is_register
     dec = after[0].decision
     assert after[0].diagnosis.candidates[0].name == "bulldozing" and dec.accepted, dec.reasons()
     assert dec.fit.comparison.chi2 < 0.2 * after[0].comparison.chi2
+    # through time within the runs: the drag grows as the craft speeds up, so the model's
+    # velocity runs ahead of the measured one from the start of the steady part on
+    label, t, z = max(before[0].comparison.time_residuals(), key=lambda r: -np.mean(r[2]))
+    assert t[-1] - t[0] > 0.5 and np.mean(z[t > 0.6]) < -2.0, (label, z)
     report = write_report(after, tmp_path / "report", user_spec).read_text()
-    assert "Decision on **bulldozing**: ACCEPTED" in report
+    assert "Decision on **bulldozing**: ACCEPTED" in report and "time_residuals.png" in report
     assert (tmp_path / "report" / "error.png").stat().st_size > 0
     assert (tmp_path / "report" / "residuals.png").stat().st_size > 0
     assert math.isfinite(dec.fit.effects["bulldozing"]["drag_coefficient"])

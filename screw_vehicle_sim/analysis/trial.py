@@ -177,6 +177,26 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
     return row
 
 
+def velocity_trace(rec: Recording, rpm: float, params: SteadyParams = SteadyParams(),
+                   step_s: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    """The trial's local velocity through time, the lab's way: the tracked point's distance
+    along the direction of travel (as ``analyze_trial``), its least-squares slope over sliding
+    windows of the steady criterion's length (``steady.local_velocity``), sampled every
+    ``step_s`` at the windows' centres. Returns (times [s], velocities [m/s])."""
+    from .steady import local_velocity, window_length_s
+
+    _, t, p, _ = _trajectory(rec)
+    d = p[-1, :2] - p[0, :2]
+    u = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
+    w = window_length_s(params, rpm)
+    start, v = local_velocity(t, (p[:, :2] - p[0, :2]) @ u, w)
+    if len(start) < 2:
+        return np.zeros(0), np.zeros(0)
+    centre = start + 0.5 * w
+    grid = np.arange(math.ceil(centre[0] / step_s) * step_s, centre[-1] + 1e-9, step_s)
+    return grid, np.interp(grid, centre, v)
+
+
 def _true_tracks(gt, t, p) -> tuple[np.ndarray, np.ndarray]:
     """True centre-of-mass track and true track of the point the analysis followed: the
     body-frame offset of that point is the mean of R^T (p - x) over the trial."""

@@ -60,6 +60,8 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", help="folder caching the model's runs (by content hash)")
     ap.add_argument("--max-effects", type=int, default=3, help="report: effects to add at most (default 3)")
     ap.add_argument("--top", type=int, default=3, help="candidates fitted for real per round (default 3)")
+    ap.add_argument("--refit-existing", action="store_true",
+                    help="add/report: fit the model's effects again with the new one")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
@@ -86,7 +88,8 @@ def _run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
         if args.verb == "report":
-            steps = improve(model, meas, predictor, max_effects=args.max_effects, top=args.top)
+            steps = improve(model, meas, predictor, max_effects=args.max_effects, top=args.top,
+                            refit_existing=args.refit_existing)
             path = write_report(steps, out, spec)
             print(path.read_text())
             return 0
@@ -113,7 +116,7 @@ def _run(args) -> int:
             return 0
         if not args.effect:
             raise ConfigError("add: name the effect to add (see: model effects)")
-        dec = add_effect(comparison, args.effect, predictor)
+        dec = add_effect(comparison, args.effect, predictor, refit_existing=args.refit_existing)
         (out / "decision.json").write_text(json.dumps(dict(effect=dec.effect, accepted=dec.accepted,
                                                            criteria=dec.criteria, figures=dec.figures,
                                                            values=dec.fit.effects, stderr=dec.fit.stderr),

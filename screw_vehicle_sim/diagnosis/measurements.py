@@ -151,10 +151,17 @@ class MeasurementSet:
         conditions come from each recording's metadata or ``conditions``."""
         from ..analysis.pipeline import analyze_one
 
+        from ..analysis.pipeline import steady_params_of
+        from ..analysis.recording import read_recording, topic_roles
+        from ..analysis.trial import velocity_trace
+
         rows = []
         for p in paths:
             row = analyze_one(p, mapping, conditions)
             row["gravity"] = row["gravity_m_s2"]
+            rec = read_recording(p, topic_roles(mapping) if isinstance(mapping, str) else mapping)
+            t, v = velocity_trace(rec, row["rpm_setpoint"], steady_params_of(rec, None))
+            row.update(trace_t_s=t.tolist(), trace_velocity_m_s=v.tolist())
             rows.append(row)
         return cls.from_trials(rows, outputs, name="recordings", source=", ".join(map(str, paths)))
 
@@ -215,6 +222,12 @@ class MeasurementSet:
                     best = (res.fun, math.exp(res.x[0]), math.exp(res.x[1]))
             out[:, j] = np.sqrt(best[1] + best[2] * self.mean[:, j] ** 2)
         return out
+
+    def rows_at(self, i: int) -> list[dict]:
+        """The trial rows of condition ``i``."""
+        key = condition_key(self.conditions[i])
+        extra = [k for k in self.conditions[i] if k not in CONDITION_KEYS]
+        return [r for r in self.trials if condition_key(condition_of(r, extra)) == key]
 
     def subset(self, keep) -> "MeasurementSet":
         keep = np.asarray(keep, bool)

@@ -181,7 +181,7 @@ def simulate(task: dict) -> dict:
     import importlib
 
     from ..analysis.recording import Recording, Series
-    from ..analysis.trial import TrialConditions, analyze_trial
+    from ..analysis.trial import TrialConditions, analyze_trial, velocity_trace
     from ..craft.geometry import screw_preset
     from ..mocap import MocapCamera
     from ..runs import RunConfig, run
@@ -222,10 +222,24 @@ def simulate(task: dict) -> dict:
     cond = TrialConditions(cfg.craft.screw, screw_preset(cfg.craft.screw).pitch_m, cfg.run.gravity_m_s2,
                            float(task["host_counts_per_rev"]), cfg.run.rpm)
     row = analyze_trial(rec, cond, cfg.run.steady)
-    row.update(true_com_velocity_m_s=result.summary["steady_velocity_m_s"],
+    trace_t, trace_v = velocity_trace(rec, cfg.run.rpm, cfg.run.steady)
+    row.update(trace_t_s=np.round(trace_t, 4).tolist(), trace_velocity_m_s=trace_v.tolist(),true_com_velocity_m_s=result.summary["steady_velocity_m_s"],
                pitch_angle_end_rad=result.summary["pitch_angle_end_rad"], wall_s=time.perf_counter() - t0)
     return {k: (v if not isinstance(v, (np.floating, np.integer)) else v.item()) for k, v in row.items()
             if k != "file"}
+
+
+def mean_trace(rows: list[dict]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The mean velocity trace of runs or trials (``trace_t_s``, ``trace_velocity_m_s``) on the
+    times they share, or None if a row has none."""
+    traces = [(np.asarray(r.get("trace_t_s") or []), np.asarray(r.get("trace_velocity_m_s") or [])) for r in rows]
+    if not traces or any(len(t) < 2 for t, _ in traces):
+        return None
+    lo, hi = max(t[0] for t, _ in traces), min(t[-1] for t, _ in traces)
+    grid = traces[0][0][(traces[0][0] >= lo - 1e-9) & (traces[0][0] <= hi + 1e-9)]
+    if len(grid) < 2:
+        return None
+    return grid, np.mean([np.interp(grid, t, v) for t, v in traces], axis=0)
 
 
 # --------------------------------------------------------------------------- predictions

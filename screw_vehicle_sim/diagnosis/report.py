@@ -98,6 +98,34 @@ def plot_residuals(first: Comparison, final: Comparison, path: Path) -> None:
     plt.close(fig)
 
 
+def plot_time_residuals(first: Comparison, final: Comparison, path: Path) -> bool:
+    """Velocity residual z(t) within the runs, every condition, first and final model;
+    False (no figure) where the measurements carry no velocity traces."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels = [(title, comp.time_residuals()) for title, comp in (("first model", first), ("final model", final))]
+    if not any(res for _, res in panels):
+        return False
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for a, (title, res) in zip(ax, panels):
+        for label, t, z in res:
+            a.plot(t, z, lw=1, label=label)
+        a.axhspan(-2, 2, color="0.9")
+        a.axhline(0, color="k", lw=0.6)
+        a.set_title(title)
+        a.set_xlabel("time within the run [s] (window centre)")
+    ax[0].set_ylabel("velocity z(t) = (measured - predicted) / sigma")
+    ax[1].legend(fontsize=6, ncol=2)
+    fig.suptitle("local velocity residual through each run (sigma: the condition's steady-velocity s.e.)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
 def _numeric(v: str, var: str) -> float:
     if var == "gravity":
         try:
@@ -122,6 +150,7 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
     final = comps[-1]
     plot_error(steps, out / "error.png")
     plot_residuals(first, final, out / "residuals.png")
+    with_time = plot_time_residuals(first, final, out / "time_residuals.png")
     meas = first.measurements
     lines = [f"# {title}", "",
              f"Measurements: **{meas.name}** ({meas.source}); {len(meas)} conditions, outputs "
@@ -178,7 +207,11 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
                              f"{cls.meaning()} |")
     else:
         lines.append("None.")
-    lines += ["", "![residuals before and after](residuals.png)", "", "## Provenance", "",
+    lines += ["", "![residuals before and after](residuals.png)", ""]
+    if with_time:
+        lines += ["Within the runs (the steady figures above average over the steady window; a "
+                  "transient or a drift shows here):", "", "![residuals through time](time_residuals.png)", ""]
+    lines += ["## Provenance", "",
               f"- git revision {git_revision()}",
               f"- model: `{(spec or first.model.spec).model_dump_json()}`",
               f"- measurement source: {meas.source}"]

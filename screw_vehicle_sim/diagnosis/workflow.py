@@ -41,7 +41,7 @@ from scipy import stats
 
 from ..errors import ConfigError
 from .measurements import MeasurementSet, condition_label, gravity_m_s2
-from .model import Model, Prediction, Predictor
+from .model import Model, Prediction, Predictor, mean_trace
 
 log = logging.getLogger(__name__)
 
@@ -143,6 +143,26 @@ class Comparison:
             lines.append("no steady state in the model at: " + "; ".join(self.missing))
         return lines
 
+    def time_residuals(self) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        """Velocity residual through time within the runs, in sigma of the condition's steady
+        velocity: (condition, times [s], z(t)) where the trials and the model both have a
+        velocity trace (``analysis.trial.velocity_trace``)."""
+        if "velocity_m_s" not in self.outputs:
+            return []
+        j = self.outputs.index("velocity_m_s")
+        out = []
+        for i, cond in enumerate(self.measurements.conditions):
+            measured = mean_trace(self.measurements.rows_at(i))
+            predicted = mean_trace(self.prediction.rows[i])
+            if measured is None or predicted is None or not np.isfinite(self.sigma[i, j]):
+                continue
+            t = measured[0][(measured[0] >= predicted[0][0]) & (measured[0] <= predicted[0][-1])]
+            if len(t) < 2:
+                continue
+            z = (np.interp(t, *measured) - np.interp(t, *predicted)) / self.sigma[i, j]
+            out.append((condition_label(cond), t, z))
+        return out
+
     def summary(self) -> dict:
         return dict(model=self.model.label(), chi2=self.chi2, chi2_red=self.chi2_red, n_data=self.n_data,
                     n_params=self.n_params, rmse=self.rmse(), bias=self.bias())
@@ -221,7 +241,7 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
     J = jacobian if jacobian is not None else np.hstack([fingerprint(model, n, predictor, start) for n in effects])
     first = None if initial is None else np.array([initial.get(n, {}).get(pn, th) for (n, pn), th
                                                    in zip(names, theta)], float)
-    n_before = start.n_params
+    n_params = start.n_params + sum(1 for n, _ in names if n not in model.effects)  # refitted ones count once
 
     def values_of(th):
         out: dict[str, dict[str, float]] = {}
@@ -245,7 +265,7 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
         delta = new - theta
         if not np.any(np.abs(delta) > 1e-12 * (1.0 + np.abs(theta))):
             break
-        c = compare(model.with_effects(values_of(new)), meas, predictor, n_before + len(params))
+        c = compare(model.with_effects(values_of(new)), meas, predictor, n_params)
         evaluations += 1
         if np.any(used & ~c.used):  # the model lost a steady state the data have: not a better fit
             shrink *= 0.5
@@ -261,7 +281,7 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
         else:
             shrink *= 0.5
     if best_c is start:  # the start itself is the best: its comparison with the parameters counted
-        best_c = Comparison(start.model, meas, start.prediction, n_before + len(params), start.pooled_scatter)
+        best_c = Comparison(start.model, meas, start.prediction, n_params, start.pooled_scatter)
     result = _fit_result(values_of(best_theta), best_c, J, names, evaluations, final=False, used=used)
     return refine(result, predictor) if final_jacobian else result
 
@@ -669,12 +689,18 @@ def holdout_error(before: Comparison, after: FitResult, predictor: Predictor, va
 
 def add_effect(before: Comparison, effect: str, predictor: Predictor, fitted: FitResult | None = None,
                n_candidates: int = 1, min_explained: float = 0.8, alpha: float = 0.05,
-               holdout: str | None = None) -> Decision:
-    """Fit ``effect`` into the model (or take ``fitted``) and accept it or not (module doc)."""
+               holdout: str | None = None, refit_existing: bool = False) -> Decision:
+    """Fit ``effect`` into the model (or take ``fitted``) and accept it or not (module doc);
+    ``refit_existing``: fit the model's effects again together with it (from their values and
+    the new one's fit, if given)."""
     meas = before.measurements
-    f = refine(fitted, predictor) if fitted is not None else fit(before, predictor, [effect])
+    if refit_existing and any(n != effect for n in before.model.effects):
+        names = [n for n in before.model.effects if n != effect] + [effect]
+        f = fit(before, predictor, names, initial=fitted.effects if fitted is not None else None)
+    else:
+        f = refine(fitted, predictor) if fitted is not None else fit(before, predictor, [effect])
     after = f.comparison
-    k = len(f.names)
+    k = max(1, after.n_params - before.n_params)  # parameters added (refitted ones are not new)
     n = before.n_data
     d_chi2 = before.chi2 - after.chi2
     variable = holdout or holdout_variable(meas)
@@ -702,7 +728,8 @@ class Step:
 
 def improve(model: Model, measurements: MeasurementSet, predictor: Predictor, max_effects: int = 3,
             candidates: list[str] | None = None, top: int = 3, min_explained: float = 0.8,
-            discriminating_conditions: list[dict] | None = None, final_diagnosis: bool = True) -> list[Step]:
+            discriminating_conditions: list[dict] | None = None, final_diagnosis: bool = True,
+            refit_existing: bool = False) -> list[Step]:
     """compare -> diagnose -> add the best candidate if accepted, until none is or
     ``max_effects`` were added (then, with ``final_diagnosis``, the final model is diagnosed
     once more). Returns the steps; the last one's comparison is the final model's."""
@@ -726,7 +753,7 @@ def improve(model: Model, measurements: MeasurementSet, predictor: Predictor, ma
             break
         n_screened = sum(1 for c in diag.candidates if c.seen)
         decision = add_effect(comparison, best.name, predictor, fitted=best.fit, n_candidates=max(1, n_screened),
-                              min_explained=min_explained)
+                              min_explained=min_explained, refit_existing=refit_existing)
         if any(best.name in e["pair"] for e in diag.confounded):
             decision.criteria["distinguishable"] = False
             decision.accepted = False
