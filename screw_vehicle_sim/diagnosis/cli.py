@@ -103,9 +103,9 @@ def _run(args) -> int:
             return 0
         if args.verb == "diagnose":
             d = diagnose(comparison, predictor, top=args.top)
-            rows = [dict(effect=c.name, acts_on=c.acts_on, screening_delta_chi2=c.linear_delta_chi2,
+            rows = [dict(effect=c.name, acts_on=c.acts_on, screening_delta_chi2=c.screening_delta_chi2,
                          fitted_delta_chi2=c.delta_chi2 if c.fit else None,
-                         values=c.fit.effects if c.fit else c.linear_values) for c in d.candidates]
+                         values=c.fit.effects if c.fit else c.screening_values) for c in d.candidates]
             (out / "diagnosis.json").write_text(json.dumps(dict(verdict=d.verdict, ranking=rows, confounded=d.confounded,
                                                                 warnings=d.warnings, structure=d.structure),
                                                            indent=2, default=str))

@@ -174,7 +174,7 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
             if c.fit is not None:
                 val = "; ".join(f"{pn} = {c.fit.effects[n][pn]:.4g} +- {c.fit.stderr[n][pn]:.2g}" for n, pn in c.fit.names)
             lines.append(f"| {r} | {c.name}{'' if c.seen else ' (unseen)'} | {c.acts_on} | "
-                         f"{c.linear_delta_chi2:.1f} | {'' if c.fit is None else f'{c.delta_chi2:.1f}'} | {val} |")
+                         f"{c.screening_delta_chi2:.1f} | {'' if c.fit is None else f'{c.delta_chi2:.1f}'} | {val} |")
         lines.append("")
         for e in d.confounded:
             sug = e.get("suggest")

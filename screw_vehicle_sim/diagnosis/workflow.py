@@ -337,8 +337,8 @@ class Candidate:
     acts_on: str
     meaning: str
     fingerprint: np.ndarray  # ``fingerprint``, with the fitted parameters' projected out
-    linear_delta_chi2: float
-    linear_values: dict[str, float]
+    screening_delta_chi2: float  # chi2 its quadratic response removes at its best value (``_screen``)
+    screening_values: dict[str, float]  # that value
     seen: bool  # can move some prediction by 1 sigma within its bounds
     fit: FitResult | None = None
     raw_fingerprint: np.ndarray | None = None  # before the projection
@@ -346,7 +346,7 @@ class Candidate:
 
     @property
     def delta_chi2(self) -> float:
-        return self.linear_delta_chi2 if self.fit is None else self._fitted_delta
+        return self.screening_delta_chi2 if self.fit is None else self._fitted_delta
 
     _fitted_delta: float = math.nan
 
@@ -470,11 +470,11 @@ def diagnose(comparison: Comparison, predictor: Predictor, candidates: list[str]
                   for p, s in zip(cls.parameters, step)}
         cands.append(Candidate(name, cls.acts_on, cls.meaning(), _project(J0, F), gain, values, seen,
                                raw_fingerprint=F, response=resp))
-    cands.sort(key=lambda c: -c.linear_delta_chi2)
+    cands.sort(key=lambda c: -c.screening_delta_chi2)
     for c in [c for c in cands if c.seen][:top]:
-        delta = np.array([c.linear_values[p.name] for p in model.registry[c.name].parameters]) - c.response.current
+        delta = np.array([c.screening_values[p.name] for p in model.registry[c.name].parameters]) - c.response.current
         f = fit(comparison, predictor, [c.name], jacobian=c.response.slope(float(delta[0])) if len(delta) == 1
-                else c.raw_fingerprint, initial={c.name: c.linear_values}, final_jacobian=False)
+                else c.raw_fingerprint, initial={c.name: c.screening_values}, final_jacobian=False)
         c.fit = f
         c._fitted_delta = comparison.chi2 - f.comparison.chi2
     cands.sort(key=lambda c: (c.fit is None, -c.delta_chi2))
