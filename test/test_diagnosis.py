@@ -84,13 +84,16 @@ def test_pooled_scatter_recovers_the_trial_noise():
     assert rel == pytest.approx(0.05, rel=0.3)  # 36 degrees of freedom: within 30 %
 
 
-def test_the_papers_experiments_load_as_a_measurement_set():
-    from screw_vehicle_sim.analysis.pipeline import load_paper_reference
+# the parts of shared/reference/paper_reference.yaml the loader reads (the paper's figures)
+PAPER = {"earth_results": {"experiment_velocity_slope_mm_s_per_rpm": {"P4": 0.386, "P6": 0.656, "P8": 0.855},
+                           "largest_standard_error_mm_s": 1.9},
+         "protocol": {"rpm_setpoints": [30, 45, 60, 75, 90, 105, 120], "trials_per_point": 10,
+                      "rpm_range": {"P4": [45, 120], "P6": [30, 120], "P8": [30, 120]}}}
 
-    ref = load_paper_reference()
-    if ref is None:
-        pytest.skip("shared/reference/paper_reference.yaml not found")
-    m = MeasurementSet.from_paper(ref)
+
+def test_the_papers_experiments_load_as_a_measurement_set():
+    m = MeasurementSet.from_paper(PAPER)
+    assert len(m) == 6 + 7 + 7
     p4 = [c for c in m.conditions if c["screw"] == "P4"]
     assert min(c["rpm"] for c in p4) == 45  # P4 could not start at 30 rpm
     i = m.conditions.index({"screw": "P8", "rpm": 120.0, "gravity": "earth"})

@@ -40,7 +40,7 @@ import numpy as np
 from scipy import stats
 
 from ..errors import ConfigError
-from .measurements import MeasurementSet, condition_label, gravity_m_s2
+from .measurements import MeasurementSet, condition_key, condition_label, gravity_m_s2
 from .model import Model, Prediction, Predictor, mean_trace
 
 log = logging.getLogger(__name__)
@@ -397,9 +397,10 @@ class Response:
         return (self.tangent + 2.0 * self.quadratic * delta)[:, None]
 
 
-def response(model: Model, name: str, predictor: Predictor, comparison: Comparison) -> Response:
+def response(model: Model, name: str, predictor: Predictor, comparison: Comparison,
+             quadratic: bool = True) -> Response:
     """``Response`` of effect ``name`` about ``comparison``'s model (two runs of every
-    condition per parameter for one-parameter effects, one for the others)."""
+    condition per parameter for one-parameter effects with ``quadratic``, one otherwise)."""
     cls = model.registry[name]
     meas = comparison.measurements
     current = model.effects.get(name, cls.off_values())
@@ -413,7 +414,7 @@ def response(model: Model, name: str, predictor: Predictor, comparison: Comparis
         h1 = (p.probe if current[p.name] != p.probe else p.off) - current[p.name]
         d1 = change(current | {p.name: current[p.name] + h1})  # at the probe (or off)
         cols.append(d1 / h1)
-        if len(cls.parameters) == 1:
+        if quadratic and len(cls.parameters) == 1:
             v2 = float(np.clip(current[p.name] + 2.0 * h1, min(p.lower, p.upper), max(p.lower, p.upper)))
             h2 = v2 - current[p.name]
             if abs(h2) > abs(h1) * 1.05:
@@ -425,7 +426,7 @@ def response(model: Model, name: str, predictor: Predictor, comparison: Comparis
 
 def fingerprint(model: Model, name: str, predictor: Predictor, comparison: Comparison) -> np.ndarray:
     """d prediction / d value over sigma, per parameter of ``name`` (``Response.linear``)."""
-    return response(model, name, predictor, comparison).linear
+    return response(model, name, predictor, comparison, quadratic=False).linear
 
 
 def _screen(resp: Response, r: np.ndarray, J0, params) -> tuple[float, np.ndarray]:
@@ -533,7 +534,7 @@ def candidate_conditions(measurements: MeasurementSet) -> list[dict]:
     from ..dem.params import GRAVITY_PRESETS_M_S2
 
     conds = measurements.conditions
-    seen = {json_key(c) for c in conds}
+    seen = {condition_key(c) for c in conds}
     gravities = {c["gravity"] for c in conds}
     out = []
     base = [c for c in conds if c["gravity"] == "earth"] or conds
@@ -549,15 +550,9 @@ def candidate_conditions(measurements: MeasurementSet) -> list[dict]:
     for s in screws:
         for rpm in (round(0.5 * rpms[0], 3), round(min(1.5 * rpms[-1], 150.0), 3)):
             c = {"screw": s, "rpm": rpm, "gravity": base[0]["gravity"]}
-            if rpm > 0 and json_key(c) not in seen:
+            if rpm > 0 and condition_key(c) not in seen:
                 out.append(c)
-    return [c for c in out if json_key(c) not in seen]
-
-
-def json_key(c: dict) -> str:
-    import json
-
-    return json.dumps(c, sort_keys=True)
+    return [c for c in out if condition_key(c) not in seen]
 
 
 def discriminating_condition(a: Candidate, b: Candidate, comparison: Comparison, predictor: Predictor,
