@@ -55,6 +55,13 @@ def test_expansion_hashes_resolved_configurations_and_validates_levels(tmp_path)
         campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 60]}))
 
 
+def test_a_shipped_campaign_loads_by_its_bare_name():
+    assert campaigns.load_campaign("paper_gravity").name == "paper_gravity"
+    assert campaigns.load_campaign("paper_earth.yaml").name == "paper_earth"
+    with pytest.raises(ConfigError, match="not found: no_such_campaign"):
+        campaigns.load_campaign("no_such_campaign")
+
+
 def test_local_cluster_gives_the_same_table_as_one_by_one(tmp_path):
     serial, parallel = _spec(tmp_path, "serial"), _spec(tmp_path, "parallel")
     st = campaigns.run_campaign(serial, serial=True, progress=False)

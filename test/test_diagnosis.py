@@ -91,6 +91,24 @@ PAPER = {"earth_results": {"experiment_velocity_slope_mm_s_per_rpm": {"P4": 0.38
                       "rpm_range": {"P4": [45, 120], "P6": [30, 120], "P8": [30, 120]}}}
 
 
+def test_a_dem_model_with_one_seed_counts_its_run_as_one_more_trial():
+    # one DEM run is one bed's realisation: its prediction is as uncertain as one trial
+    from screw_vehicle_sim.diagnosis.model import Prediction
+    from screw_vehicle_sim.diagnosis.workflow import Comparison
+
+    rows = [dict(screw="P6", rpm=rpm, gravity="earth", velocity_m_s=v) for rpm, vs in
+            ((60.0, (0.050, 0.056, 0.062)), (90.0, (0.080, 0.090, 0.094))) for v in vs]
+    meas = MeasurementSet.from_trials(rows, ("velocity_m_s",))
+    pred = Prediction(meas.conditions, meas.outputs, meas.mean * 0.9, np.zeros_like(meas.mean), [[], []])
+    dem, rft = Model.from_spec(load_model_spec("model_dem")), Model.from_spec(load_model_spec("model_rft"))
+    assert dem.stochastic and not rft.stochastic
+    s_trial, sem = meas.pooled_std(), meas.sem()
+    assert Comparison(dem, meas, pred).sigma == pytest.approx(np.sqrt(sem ** 2 + s_trial ** 2))
+    assert Comparison(rft, meas, pred).sigma == pytest.approx(sem)  # deterministic: the measurement's alone
+    seeded = Model(dem.spec.model_copy(update={"seeds": 3}), dem.registry)
+    assert Comparison(seeded, meas, pred).sigma == pytest.approx(sem)  # seeds give their own spread (0 here)
+
+
 def test_the_papers_experiments_load_as_a_measurement_set():
     m = MeasurementSet.from_paper(PAPER)
     assert len(m) == 6 + 7 + 7
@@ -163,9 +181,11 @@ def test_null_twin_accepts_nothing(lab):
 
 
 def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(lab):
-    # a gearbox ratio 8 % above the catalogue's and a lower grain drag both slow the craft and
-    # cut its power alike on this grid
-    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.08}})
+    # a gearbox ratio 4 % above the catalogue's and a lower grain drag both slow the craft and
+    # cut its power alike on this grid (fingerprint cos -0.95): with the twin's noise, both fits
+    # end within 3 sigma (delta chi2 < 9) of each other. (At 8 % the misfit is 2000: the 5 %
+    # of it the two fingerprints do not share tells them apart, and the truth is picked.)
+    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.04}})
     steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
     d = steps[0].diagnosis
     pairs = [set(e["pair"]) for e in d.confounded]
@@ -173,7 +193,7 @@ def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(l
     assert not steps[0].decision.accepted  # no confident pick between them
     entry = d.confounded[pairs.index({"gear_ratio_error", "grain_shape"})]
     assert entry["suggest"] is not None and entry["suggest"] not in CONDITIONS
-    assert entry["separation_sigma"] >= 2.0
+    assert entry["separation_sigma"] >= 1.0 and entry["trials_for_3_sigma"] <= 30  # a day's trials
 
 
 def test_an_out_of_library_effect_is_not_explained_until_its_plug_in_is_registered(lab, tmp_path):

@@ -97,6 +97,7 @@ class BedStats:
     surface_height_m: float
     n_particles: int
     n_sampled: int
+    margin_diameters: float = 3.0  # interior kept this many mean diameters from walls, floor, surface
 
     def as_dict(self):
         return dict(self.__dict__)
@@ -255,12 +256,17 @@ def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
     col_top = np.zeros(nx * ny)
     np.maximum.at(col_top, ix * ny + iy, top)
     surface = float(np.median(col_top[col_top > 0]))
+    # a bed only a few grains deep (a test bed) is measured with the margin that leaves an
+    # interior one grain across; the margin used is reported with the figures
+    extent = min(box_hi[0] - box_lo[0], box_hi[1] - box_lo[1], surface - box_lo[2])
+    margin_diameters = min(margin_diameters, (extent / d - 1.0) / 2.0)
+    if margin_diameters < 0.5:
+        raise ConfigError(f"bed is too small to measure: an interior one grain across, half a grain from "
+                          f"walls, floor and surface, does not fit ({extent:.3g} m across, grains {d:.3g} m); "
+                          f"use a larger bed")
     m = margin_diameters * d
     lo = np.array([box_lo[0] + m, box_lo[1] + m, box_lo[2] + m])
     hi = np.array([box_hi[0] - m, box_hi[1] - m, surface - m])
-    if np.any(hi <= lo):
-        raise ConfigError("bed is too small to measure: its interior (3 diameters from walls, floor and "
-                          "surface) is empty; use a larger bed")
     h = (hi - lo).max() / resolution
     axes = [lo[a] + h * (np.arange(max(1, int((hi[a] - lo[a]) / h))) + 0.5) for a in range(3)]
     pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
@@ -276,7 +282,7 @@ def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
     z = np.bincount(bi, minlength=p.n_bodies) + np.bincount(bj, minlength=p.n_bodies)
     sel = np.all((p.x >= lo) & (p.x <= hi), axis=1)
     cn = float(z[sel].mean()) if sel.any() else float("nan")
-    return BedStats(phi, cn, surface, p.n_bodies, int(sel.sum()))
+    return BedStats(phi, cn, surface, p.n_bodies, int(sel.sum()), float(margin_diameters))
 
 
 def bed_key(bed: BedParams, materials: MaterialsParams) -> str:

@@ -230,14 +230,28 @@ class DemSimulation:
         meshmod.world_vertices(m.local, m.vertex_body, pos, quat, m.world)
         meshmod.face_normals(m.world, m.faces, self._face_normals)
 
-    def _mesh_displacement(self) -> float:
-        """Upper bound of any mesh vertex's displacement since the candidate build [m]."""
+    def _mesh_displacement(self, limit: float = math.inf) -> float:
+        """Upper bound of any mesh vertex's displacement since the candidate build [m].
+
+        First translation + angle x the farthest vertex; where that reaches ``limit``, the
+        rotation's own lever: the vertices' largest distance from its axis (a screw spinning
+        about its axis moves its rim by its radius, not by its half-length's diagonal, so the
+        candidates are rebuilt about half as often)."""
         worst = 0.0
         for m, (p0, q0), reach in zip(self.meshes, self._mesh_ref, self._mesh_reach):
             dq = abs(float(np.dot(q0, m.orientation)))
             angle = 2.0 * math.acos(min(1.0, dq))
             d = m.position - p0
-            worst = max(worst, math.sqrt(float(d @ d)) + angle * reach)
+            shift = math.sqrt(float(d @ d))
+            bound = shift + angle * reach
+            if bound >= limit and angle > 0.0:
+                # the rotation since the build, in the body frame: conj(q0) * q
+                rel = integrate.quat_multiply(q0 * np.array([1.0, -1.0, -1.0, -1.0]), m.orientation)
+                axis = rel[1:] / max(float(np.linalg.norm(rel[1:])), 1e-300)
+                v = m.geometry.vertices
+                perp2 = (v * v).sum(axis=1) - (v @ axis) ** 2
+                bound = shift + angle * math.sqrt(max(float(perp2.max()), 0.0))
+            worst = max(worst, bound)
         return worst
 
     # ------------------------------------------------------------------ neighbour lists
@@ -403,7 +417,8 @@ class DemSimulation:
                 # a candidate pair can close by the particle's motion since the candidate build
                 # (at most its displacement now plus then, both from the list's reference
                 # positions) and by the mesh's: rebuild before the sum reaches the skin
-                moved = math.sqrt(worst2) + self._mesh_particle_disp + self._mesh_displacement()
+                moved_particles = math.sqrt(worst2) + self._mesh_particle_disp
+                moved = moved_particles + self._mesh_displacement(self.skin - moved_particles)
                 if rebuilt or moved >= self.skin:
                     self._rebuild_mesh_candidates(math.sqrt(worst2))
             self._forces()

@@ -85,6 +85,12 @@ class Model:
     def backend(self) -> str:
         return self.base_config.terrain
 
+    @property
+    def stochastic(self) -> bool:
+        """Whether a run depends on its seed beyond the instrument's noise: the DEM's bed is
+        settled from random grains (its seed); the RFT terrain is deterministic."""
+        return self.backend == "dem"
+
     def with_effects(self, effects: dict[str, dict]) -> "Model":
         """This model with ``effects`` set (added, or their values replaced); an effect at
         all-off values is dropped (it is the model without it)."""

@@ -182,7 +182,8 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
                          f"{e['cos']:+.2f}, chi2 after fit {e['chi2_after'][0]:.1f} vs {e['chi2_after'][1]:.1f}); "
                          + (f"measure {sug} ({e['suggest_output']}): the two predict "
                             f"{e['suggest_predictions'][0]:.4g} vs {e['suggest_predictions'][1]:.4g}, "
-                            f"{e['separation_sigma']:.1f} sigma apart." if sug else "no candidate condition separates them."))
+                            f"{e['separation_sigma']:.1f} sigma apart with this many trials, 3 sigma with "
+                            f"{e['trials_for_3_sigma']} trials there." if sug else "no candidate condition separates them."))
         lines += [f"- {w}" for w in d.warnings]
         if d.unseen:
             lines.append(f"- Cannot be seen in these data (no prediction moves by 1 sigma over the whole "

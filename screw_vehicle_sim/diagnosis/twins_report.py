@@ -26,7 +26,7 @@ TWINS = [  # (label, hidden effects, the model under test has the user's plug-in
     ("friction", {"screw_friction": {"delta_friction": 0.08}}, False),
     ("packing", {"bed_packing": {"resistance_scale": 1.4}}, False),
     ("null", {}, False),
-    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.08}}, False),
+    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.04}}, False),
     ("out of library", {"bulldozing": {"drag_coefficient": 60.0}}, False),
     ("out of library, plug-in registered", {"bulldozing": {"drag_coefficient": 60.0}}, True),
 ]
@@ -65,7 +65,7 @@ def main(argv=None) -> int:
                 chi = f"{steps[0].comparison.chi2_red:.3g} -> {dec.fit.comparison.chi2_red:.3g} ({floor:.3g})"
             first = d.candidates[0].name if d.candidates else ""
             conf = "; ".join(f"{e['pair'][0]} ~ {e['pair'][1]}, measure {e['suggest']} "
-                             f"({e['separation_sigma']:.1f} sigma)" for e in d.confounded)
+                             f"({e['separation_sigma']:.1f} sigma; {e['trials_for_3_sigma']} trials for 3)" for e in d.confounded)
             truth_txt = ", ".join(f"{n}.{p} = {v:g}" for n, vals in hidden.items() for p, v in vals.items()) or "none"
             rows.append(f"| {label} | {truth_txt} | {first} | {'yes' if dec and dec.accepted else 'no'}"
                         f"{' (indistinguishable: ' + conf + ')' if conf else ''} | {fitted} | {held} | {chi} | "

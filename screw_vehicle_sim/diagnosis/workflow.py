@@ -2,7 +2,7 @@
 
 Statistics, all on *standardised residuals* z = (measured mean - predicted mean) / sigma with
 sigma^2 = (measurement standard error)^2 + (model seed standard error)^2, one per condition and
-measured output:
+measured output (a DEM model run with one seed counts as one trial: ``Comparison.model_sem``):
 
 - compare: RMSE and bias per output (in its units), chi2 = sum z^2 and chi2_red = chi2 / (N - p),
   p the model's fitted parameters; where the model fails: conditions with |z| > 3 and, per
@@ -61,8 +61,18 @@ class Comparison:
         return self.measurements.outputs
 
     @property
+    def model_sem(self) -> np.ndarray:
+        """The prediction's standard error: its seeds' spread over sqrt(seeds); a stochastic
+        model (the DEM) run with one seed is one bed's realisation, as uncertain as one trial
+        of the same protocol: the measured trial scatter (an upper bound: a lab's trials
+        scatter for more reasons than the bed)."""
+        if self.model.stochastic and self.model.spec.seeds == 1:
+            return self.measurements.pooled_std() if self.pooled_scatter else self.measurements.std
+        return self.prediction.sem
+
+    @property
     def sigma(self) -> np.ndarray:
-        return np.sqrt(self.measurements.sem(self.pooled_scatter) ** 2 + self.prediction.sem ** 2)
+        return np.sqrt(self.measurements.sem(self.pooled_scatter) ** 2 + self.model_sem ** 2)
 
     @property
     def residual(self) -> np.ndarray:
@@ -559,7 +569,7 @@ def discriminating_condition(a: Candidate, b: Candidate, comparison: Comparison,
                              conditions: list[dict] | None = None) -> dict:
     """The unmeasured condition where the two fitted alternatives differ most, in units of the
     noise expected there (the pooled scatter model at the predicted value, over sqrt of the
-    data's typical number of trials)."""
+    data's typical number of trials), and how many trials there would put them 3 sigma apart."""
     meas = comparison.measurements
     conds = conditions if conditions is not None else candidate_conditions(meas)
     if not conds:
@@ -572,8 +582,11 @@ def discriminating_condition(a: Candidate, b: Candidate, comparison: Comparison,
         sep = np.abs(pa.mean - pb.mean) / (rel[None, :] * 0.5 * np.abs(pa.mean + pb.mean))
     sep = np.nan_to_num(sep, nan=-1.0)
     i, j = np.unravel_index(np.argmax(sep), sep.shape)
+    # the noise of a mean falls as 1/sqrt(trials): the trials there that put the two 3 sigma apart
+    trials = float(np.median(meas.n[:, j]))
+    needed = math.ceil(trials * (3.0 / sep[i, j]) ** 2) if sep[i, j] > 0 else None
     return dict(suggest=conds[i], suggest_output=meas.outputs[j], separation_sigma=float(sep[i, j]),
-                suggest_predictions=(float(pa.mean[i, j]), float(pb.mean[i, j])))
+                suggest_predictions=(float(pa.mean[i, j]), float(pb.mean[i, j])), trials_for_3_sigma=needed)
 
 
 def residual_structure(comparison: Comparison) -> list[str]:
@@ -678,6 +691,10 @@ def holdout_error(before: Comparison, after: FitResult, predictor: Predictor, va
         ok = used[held] & np.isfinite(za)
         z_after_all.append(za[ok])
         z_before_all.append(zb[ok])
+    if not z_after_all or not sum(len(z) for z in z_after_all):
+        log.warning("held-out check: no %s level leaves conditions with finite predictions on both sides",
+                    variable)
+        return math.nan, math.nan  # no held-out evidence: the criterion fails
     za, zb = np.concatenate(z_after_all), np.concatenate(z_before_all)
     return float(np.sqrt(np.mean(zb ** 2))), float(np.sqrt(np.mean(za ** 2)))
 

@@ -1,0 +1,38 @@
+# The smallest DEM craft run that still drives: for the DEM twin experiment of the
+# model-versus-measurement workflow (test/test_diagnosis.py, config/model_dem.yaml), where a
+# diagnosis takes some thirty runs. Not a reproduction of the paper: 12 mm soft glass spheres
+# (materials_soft.yaml: the step, 2.5e-4 s, is 15x run_coarse's), a bed just wider than the
+# craft (0.13 m) and about two grains deeper than it sinks (40 mm), moving window: about 1800
+# grains, some 12 s of one core per simulated second. P6's flights leave 27 mm between them
+# (two grains), P8's 37 mm; P4's 17 mm would hold one.
+materials_file: materials_soft
+bed:
+  length_m: 0.24
+  width_m: 0.16
+  depth_m: 0.07
+  wall_material: glass
+  seed: 777
+  particles:
+    shape: sphere
+    mean_diameter_m: 0.012
+    diameter_std_m: 0.0006
+    material: glass
+  dem:
+    timestep_s: null          # 15 % of the Rayleigh time of the smallest grain
+    rayleigh_fraction: 0.15
+    skin_m: 0.0024            # 0.2 d
+craft:
+  screw: P6
+run:
+  rpm: 90
+  duration_s: 1.2
+  gravity: earth
+  coupling_steps: 10
+  log_every_s: 60.0
+  steady:
+    tolerance: 0.35           # 12 mm grains: the velocity swings +-25 % within a turn
+    min_duration_s: 0.4       # runs of 1 s: steady from about 0.4 s
+  moving_window:
+    enabled: true
+    ahead_m: 0.04
+    slab_m: 0.04
