@@ -101,9 +101,9 @@ def load_campaign(path) -> CampaignSpec:
     """A campaign file: a path, or a bare name of a shipped one (``config/campaigns/NAME.yaml``)."""
     from .config import config_dir
 
-    p = Path(path)
-    shipped = config_dir() / "campaigns" / p.with_suffix(".yaml").name
-    if not p.with_suffix(p.suffix or ".yaml").is_file() and p.parent == Path(".") and shipped.is_file():
+    local = Path(path) if Path(path).suffix else Path(path).with_suffix(".yaml")
+    shipped = config_dir() / "campaigns" / local.name
+    if not local.is_file() and local.parent == Path(".") and shipped.is_file():
         path = shipped
     return load(CampaignSpec, path)
 
