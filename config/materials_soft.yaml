@@ -1,7 +1,7 @@
 # The paper's materials (materials.yaml) with glass 100x softer still (70 MPa -> 0.7 MPa): for
 # the small DEM configuration of the model-versus-measurement tests (run_dem_small.yaml), not for
 # physics claims. The Rayleigh time grows as E^-1/2, so the step is 10x longer; under the craft
-# (about 0.3 N a contact on 10 mm grains) the Hertz overlap grows from 0.02 mm to 0.4 mm, 4 % of
+# (about 0.3 N a contact on 12 mm grains) the Hertz overlap grows from 0.02 mm to 0.4 mm, 4 % of
 # a grain. Friction, rolling friction and restitution, which set the bed's resistance to the
 # screws, are the paper's.
 materials:

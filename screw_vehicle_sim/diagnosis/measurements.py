@@ -89,6 +89,9 @@ class MeasurementSet:
     n: np.ndarray
     source: str = ""
     trials: list[dict] = field(default_factory=list)
+    # pooled_std, fitted once: a comparison asks for sigma at every residual it forms, and a
+    # set's arrays are not changed after it is made (subset makes a new set)
+    _pooled_std: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         for o in self.outputs:
@@ -185,18 +188,26 @@ class MeasurementSet:
 
     # ------------------------------------------------------------------ noise
 
+    def trial_std(self, pooled: bool = True) -> np.ndarray:
+        """One trial's scatter at each condition: pooled (module doc) or each condition's own."""
+        return self.pooled_std() if pooled else self.std
+
     def sem(self, pooled: bool = True) -> np.ndarray:
         """Standard error of each condition's mean: the (pooled, module doc) trial scatter over
         sqrt(trials)."""
-        s = self.pooled_std() if pooled else self.std
         with np.errstate(invalid="ignore", divide="ignore"):
-            return s / np.sqrt(np.maximum(self.n, 1))
+            return self.trial_std(pooled) / np.sqrt(np.maximum(self.n, 1))
 
     def pooled_std(self) -> np.ndarray:
         """Trial scatter from the variance model s^2 = a^2 + (b y)^2 per output (module doc),
         fitted by maximum likelihood to the conditions' sample variances (each a scaled chi2
         with n - 1 degrees of freedom); the two-part model only where it beats the better
         one-part model by the Akaike criterion."""
+        if self._pooled_std is None:
+            self._pooled_std = self._fit_pooled_std()
+        return self._pooled_std
+
+    def _fit_pooled_std(self) -> np.ndarray:
         from scipy.optimize import minimize
 
         out = np.full(self.mean.shape, np.nan)

@@ -67,7 +67,7 @@ class Comparison:
         of the same protocol: the measured trial scatter (an upper bound: a lab's trials
         scatter for more reasons than the bed)."""
         if self.model.stochastic and self.model.spec.seeds == 1:
-            return self.measurements.pooled_std() if self.pooled_scatter else self.measurements.std
+            return self.measurements.trial_std(self.pooled_scatter)
         return self.prediction.sem
 
     @property
