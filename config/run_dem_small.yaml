@@ -1,11 +1,19 @@
 # The smallest DEM craft run that still drives: for the DEM twin experiment of the
 # model-versus-measurement workflow (test/test_diagnosis.py, config/model_dem.yaml), where a
 # diagnosis takes some thirty runs. Not a reproduction of the paper: 12 mm soft glass spheres
-# (materials_soft.yaml: the step, 2.5e-4 s, is 15x run_coarse's), a bed just wider than the
-# craft (0.13 m) and about two grains deeper than it sinks (40 mm), moving window: about 1800
-# grains, some 12 s of one core per simulated second. P6's flights leave 27 mm between them
-# (two grains), P8's 37 mm; P4's 17 mm would hold one.
-materials_file: materials_soft
+# (below: the step, 2.5e-4 s, is 15x run_coarse's), a bed just wider than the craft (0.13 m) and
+# about two grains deeper than it sinks (40 mm), moving window: about 1800 grains, some 12 s of
+# one core per simulated second. P6's flights leave 27 mm between them (two grains), P8's 37 mm;
+# P4's 17 mm would hold one.
+materials_file: materials
+# The paper's materials with glass 100x softer still (70 MPa -> 0.7 MPa): not for physics claims.
+# The Rayleigh time grows as E^-1/2, so the step is 10x longer; under the craft (about 0.3 N a
+# contact on 12 mm grains) the Hertz overlap grows from 0.02 mm to 0.4 mm, 4 % of a grain.
+# Friction, rolling friction and restitution, which set the bed's resistance to the screws, are
+# the paper's.
+materials:
+  materials:
+    glass: {youngs_modulus_pa: 7.0e+5}
 bed:
   length_m: 0.24
   width_m: 0.16

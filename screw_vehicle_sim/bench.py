@@ -178,11 +178,10 @@ def bench_craft(args) -> None:
     from .runs import bed_at_gravity, load_run_config, run
 
     cfg = load_run_config(args.config).with_overrides(log_every_s=1e9)
-    materials = load(MaterialsParams, cfg.materials_file)
-    table = material_table(materials)
-    bed = prepare_bed(bed_at_gravity(cfg.bed, cfg.run.gravity_m_s2), materials, cache_dir=cfg.cache_dir)
-    run(cfg.with_overrides(duration_s=0.005), materials=materials, bed=bed, progress=False)  # compile
-    r = run(cfg.with_overrides(duration_s=args.sim_s), materials=materials, bed=bed, progress=False)
+    table = material_table(cfg.materials)
+    bed = prepare_bed(bed_at_gravity(cfg.bed, cfg.run.gravity_m_s2), cfg.materials, cache_dir=cfg.cache_dir)
+    run(cfg.with_overrides(duration_s=0.005), bed=bed, progress=False)  # compile
+    r = run(cfg.with_overrides(duration_s=args.sim_s), bed=bed, progress=False)
     steps = len(r.series["time_s"]) * cfg.run.coupling_steps
     coupled = r.summary["wall_s"] / steps
     n_el = bed.particles.n_elements
@@ -193,7 +192,7 @@ def bench_craft(args) -> None:
           f"elements={n_el} dt={r.info['dt_s']:.4g} sim_s={args.sim_s} wall_s_per_sim_s={r.summary['wall_s_per_sim_s']:.4g} "
           f"step_ms={1e3 * coupled:.4g} bed_alone_step_ms={1e3 * alone:.4g} craft_overhead_ms={1e3 * b:.4g}", flush=True)
     small = load(BedConfig, "bed_small")
-    sb = prepare_bed(small.bed, materials, cache_dir=cfg.cache_dir)
+    sb = prepare_bed(small.bed, small.materials, cache_dir=cfg.cache_dir)
     sim = DemSimulation(sb.particles, table, small.bed.dem,
                         planes=box_planes(sb.box_lo, sb.box_hi, table.index(small.bed.wall_material)))
     a = _step_cost_s(sim, 1000, 100) / sb.particles.n_elements

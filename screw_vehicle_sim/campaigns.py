@@ -54,7 +54,7 @@ from pydantic import Field
 
 from .config import Params, deep_merge, load
 from .dem.params import GRAVITY_PRESETS_M_S2
-from .errors import ConfigError
+from .errors import ConfigError, ResultsInUseError
 
 log = logging.getLogger(__name__)
 
@@ -134,6 +134,8 @@ def config_at(base, levels: dict, seed: int = 0, edit: Callable[[dict], None] | 
 
     data = base.model_dump(mode="json")
     data["rft_file"] = None  # the medium is already merged into data["rft"]
+    if "materials_file" in levels:  # the resolved block would override the level's file
+        data.pop("materials")
     for name, value in levels.items():
         if name == "screw":
             data = _set_dotted(data, "craft.screw", value)
@@ -288,6 +290,33 @@ def _write_manifest(spec: CampaignSpec, runs: list[RunSpec], root: Path) -> None
     os.replace(tmp, root / "campaign.json")
 
 
+@contextlib.contextmanager
+def _results_lock(root: Path):
+    """Hold ``RESULTS/.lock`` while a campaign runs on ``root``: a second ``campaign run`` on the
+    same folder would clear the first one's unfinished run folders as leftovers (and lose them), so
+    it is refused instead, naming the process that holds the folder. An advisory ``flock``: the
+    kernel drops it when the holder dies, however it dies."""
+    import fcntl
+
+    root.mkdir(parents=True, exist_ok=True)
+    fh = open(root / ".lock", "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "unknown"
+            raise ResultsInUseError(f"results folder {root}: another campaign run is using it ({holder}); "
+                                    "wait for it or give this campaign another --results") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"pid {os.getpid()} on {os.uname().nodename}\n")
+        fh.flush()
+        yield
+    finally:
+        fh.close()  # releases the lock
+
+
 def _local_cluster(workers: int | None):
     """(client, cluster, numba threads per worker): one single-threaded worker process per core."""
     from dask.distributed import Client, LocalCluster
@@ -321,6 +350,12 @@ def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: s
     Returns ``status`` after the campaign."""
     runs = expand(spec)
     root = results_dir(spec)
+    with _results_lock(root):
+        return _run_locked(spec, runs, root, workers=workers, scheduler=scheduler, client=client, serial=serial,
+                           progress=progress)
+
+
+def _run_locked(spec, runs, root, *, workers, scheduler, client, serial, progress) -> dict:
     _write_manifest(spec, runs, root)
     cleared = clear_partial(root)
     if cleared:

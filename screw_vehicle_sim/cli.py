@@ -12,16 +12,14 @@ from .errors import ScrewSimError
 def _prepare_bed(args) -> int:
     from .config import load
     from .dem.bed import BedConfig, prepare_bed
-    from .dem.params import MaterialsParams
 
     cfg = load(BedConfig, args.config)
-    materials = load(MaterialsParams, cfg.materials_file)
     observers = []
     if args.vtk and args.vtk_interval:
         from .dem.vtk import VtkOutput
 
         observers.append(VtkOutput(args.vtk, interval_s=args.vtk_interval, prefix="settling"))
-    bed = prepare_bed(cfg.bed, materials, cache_dir=args.cache_dir or cfg.cache_dir, force=args.force,
+    bed = prepare_bed(cfg.bed, cfg.materials, cache_dir=args.cache_dir or cfg.cache_dir, force=args.force,
                       observers=observers)
     s = bed.stats
     print(f"bed {args.config}: {s.n_particles} particles, packing fraction {s.packing_fraction:.4f}, "
@@ -33,7 +31,7 @@ def _prepare_bed(args) -> int:
         from .dem.simulation import DemSimulation, box_planes
         from .dem.vtk import VtkOutput
 
-        table = material_table(materials)
+        table = material_table(cfg.materials)
         sim = DemSimulation(bed.particles, table, cfg.bed.dem,
                             planes=box_planes(bed.box_lo, bed.box_hi, table.index(cfg.bed.wall_material)))
         VtkOutput(args.vtk, interval_s=1.0, prefix="bed")(sim)

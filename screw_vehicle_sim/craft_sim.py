@@ -26,7 +26,6 @@ from typing import Callable
 
 import numpy as np
 
-from .config import load
 from .craft.assembly import CraftModel, build_craft
 from .craft.coupling import CoupledCraft, ExternalLoad, dem_terrain, part_pose
 from .craft.drives import CraftDrives
@@ -34,7 +33,7 @@ from .craft.rigid_body import initial_state
 from .dem.bed import BedParams, SettledBed, prepare_bed
 from .dem.integrate import place_elements, quat_matrix
 from .dem.moving_window import MovingWindow
-from .dem.params import MaterialsParams, gravity_vector, material_table
+from .dem.params import gravity_vector, material_table
 from .dem.simulation import DemSimulation, resolve_timestep
 from .drive import chain
 from .drive.chain import DriveSample, check_rpm
@@ -151,7 +150,7 @@ class CraftSimulation(ABC):
         return 0
 
 
-def terrain_simulation(config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
+def terrain_simulation(config, *, bed: SettledBed | None = None,
                        progress: bool = True, external_load: ExternalLoadOf | None = None) -> "CoupledSimulation":
     """The simulation of ``config.terrain`` (``dem``: ``BedSimulation``, ``rft``: ``RftSimulation``);
     ``external_load(model)``: any other load on the craft (``craft.coupling.ExternalLoad`` or
@@ -159,8 +158,8 @@ def terrain_simulation(config, *, materials: MaterialsParams | None = None, bed:
     if config.terrain == "rft":
         if bed is not None:
             raise ConfigError("bed: a run on terrain 'rft' has no DEM bed to take")
-        return RftSimulation(config, materials=materials, external_load=external_load)
-    return BedSimulation(config, materials=materials, bed=bed, progress=progress, external_load=external_load)
+        return RftSimulation(config, external_load=external_load)
+    return BedSimulation(config, bed=bed, progress=progress, external_load=external_load)
 
 
 def bed_at_gravity(bed: BedParams, gravity_m_s2: float) -> BedParams:
@@ -236,14 +235,14 @@ class BedSimulation(CoupledSimulation):
     """The craft on a DEM bed (module doc). ``config`` is a ``runs.RunConfig``; the bed is
     prepared at ``config.run``'s gravity (or ``bed`` is used: it must be at that gravity)."""
 
-    def __init__(self, config, *, materials: MaterialsParams | None = None, bed: SettledBed | None = None,
+    def __init__(self, config, *, bed: SettledBed | None = None,
                  progress: bool = True, external_load: ExternalLoadOf | None = None):
         rp = config.run
         if rp.slope_deg != 0.0:
             raise ConfigError(f"run.slope_deg: only 0 on terrain 'dem' (got {rp.slope_deg}); a sloped bed "
                               "needs terrain: rft")
         self.config = config
-        materials = materials or load(MaterialsParams, config.materials_file)
+        materials = config.materials
         table = material_table(materials)
         self.bed_params = bed_at_gravity(config.bed, rp.gravity_m_s2)
         if bed is None:
@@ -295,12 +294,10 @@ class RftSimulation(CoupledSimulation):
     and protocol as ``BedSimulation``; no particles. The craft starts level, heading +x, its
     lowest point ``run.drop_gap_m`` above the free surface."""
 
-    def __init__(self, config, *, materials: MaterialsParams | None = None,
-                 external_load: ExternalLoadOf | None = None):
+    def __init__(self, config, *, external_load: ExternalLoadOf | None = None):
         rp = config.run
         self.config = config
-        materials = materials or load(MaterialsParams, config.materials_file)
-        self.model = build_craft(config.craft, material_table(materials))
+        self.model = build_craft(config.craft, material_table(config.materials))
         self.signs = _signs(self.model)
         surface = config.rft.surface_z_m
         self.start_state = initial_state(self.model.inertia,

@@ -22,3 +22,7 @@ class MeshError(ScrewSimError, ValueError):
 
 class StateFileError(ScrewSimError, IOError):
     """A checkpoint or bed file is missing, truncated or of an incompatible version."""
+
+
+class ResultsInUseError(ScrewSimError, RuntimeError):
+    """Another campaign process is running on the same results folder."""

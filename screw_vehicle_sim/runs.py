@@ -34,7 +34,7 @@ from .craft.geometry import screw_preset
 from .craft_sim import ExternalLoadOf, bed_at_gravity, terrain_simulation  # noqa: F401 (bed_at_gravity: public)
 from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
-from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams
+from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, materials_from_file
 from .drive.chain import check_rpm
 from .errors import TimestepError
 from .terrain.rft import RftParams
@@ -90,9 +90,12 @@ def parse_gravity(text: str) -> str | float:
 
 class RunConfig(Params):
     """config/run_*.yaml: terrain, craft and protocol of one run. ``terrain: dem`` drives on
-    the DEM ``bed``; ``terrain: rft`` on the resistive-force half-space of ``rft``."""
+    the DEM ``bed``; ``terrain: rft`` on the resistive-force half-space of ``rft``. ``materials``:
+    ``materials_file``'s content with the fields of the file's own ``materials`` block laid over
+    it (``dem.params.materials_from_file``), so the validated configuration carries them."""
 
-    materials_file: str = "materials"
+    materials_file: str | None = "materials"
+    materials: MaterialsParams
     terrain: Literal["dem", "rft"] = "dem"
     bed: BedParams | None = None
     # rft_file: a calibrated medium (terrain.calibrate's output, e.g. rft_coarse) under the rft block
@@ -101,6 +104,8 @@ class RunConfig(Params):
     craft: CraftParams = Field(default_factory=CraftParams)
     run: RunParams = Field(default_factory=RunParams)
     cache_dir: str | None = None
+
+    _materials_from_file = model_validator(mode="before")(materials_from_file)
 
     @model_validator(mode="before")
     @classmethod
@@ -247,15 +252,14 @@ def yaw_rad(q) -> np.ndarray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
-def run(config: RunConfig, *, progress: bool = True, materials: MaterialsParams | None = None,
-        bed: SettledBed | None = None, external_load: ExternalLoadOf | None = None) -> RunResult:
+def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = None,
+        external_load: ExternalLoadOf | None = None) -> RunResult:
     """Run the protocol of the module doc. ``bed`` skips preparation (it must be at the run's
-    gravity); ``materials`` replaces ``config.materials_file``; ``external_load(model)``: any
-    other load on the craft (``craft_sim.ExternalLoadOf``)."""
+    gravity); ``external_load(model)``: any other load on the craft (``craft_sim.ExternalLoadOf``)."""
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
     g = rp.gravity_m_s2
-    sim = terrain_simulation(config, materials=materials, bed=bed, progress=progress, external_load=external_load)
+    sim = terrain_simulation(config, bed=bed, progress=progress, external_load=external_load)
     craft, model = sim.craft, sim.model
     pitch = screw_preset(config.craft.screw).pitch_m
     n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))

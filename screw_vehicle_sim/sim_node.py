@@ -50,7 +50,7 @@ from .config import Params, config_dir, validate
 from .craft.assembly import build_craft
 from .craft_sim import CraftSample, CraftSimulation, StandSimulation, terrain_simulation
 from .dem.integrate import quat_matrix
-from .dem.params import MaterialsParams, material_table
+from .dem.params import material_table
 from .errors import ConfigError
 from .mcap_log import McapRecorder, offered_qos_yaml
 from .mocap import MocapCamera, MocapParams
@@ -233,9 +233,7 @@ class SimNode(Node):
             raise ConfigError(f"sim_node.run_config / screw / gravity: {err}") from None
         self.run_config = cfg
         if p.simulation == "stand":
-            from .config import load
-
-            model = build_craft(cfg.craft, material_table(load(MaterialsParams, cfg.materials_file)))
+            model = build_craft(cfg.craft, material_table(cfg.materials))
             return StandSimulation(model, cfg.craft.drive)
         if cfg.terrain == "dem":
             self.get_logger().info(f"preparing the bed of {p.run_config} (cached after the first time)")

@@ -1,9 +1,7 @@
 """Fixtures shared across test modules."""
 import pytest
 
-from screw_vehicle_sim.config import load
 from screw_vehicle_sim.dem.bed import prepare_bed
-from screw_vehicle_sim.dem.params import MaterialsParams
 from screw_vehicle_sim.runs import RunConfig, bed_at_gravity, load_run_config
 
 
@@ -12,17 +10,16 @@ def coarse(tmp_path_factory):
     """The coarse run config on a 0.20 x 0.17 x 0.06 m bed (4500 grains of 8 mm) at Earth
     gravity: the craft's 0.13 m width with 2.5 grains either side, deep enough that the screws
     stay off the floor for 2 s; the moving window recycles 4 cm slabs as it drives.
-    Returns (config, materials, settled bed), the bed settled once per session."""
+    Returns (config, settled bed), the bed settled once per session."""
     base = load_run_config("run_coarse")
     data = base.model_dump()
     data["bed"].update(length_m=0.20, width_m=0.17, depth_m=0.06)
     data["cache_dir"] = str(tmp_path_factory.mktemp("beds"))
     data["run"].update(log_every_s=60.0, gravity="earth")
     cfg = RunConfig.model_validate(data)
-    materials = load(MaterialsParams, cfg.materials_file)
-    bed = prepare_bed(bed_at_gravity(cfg.bed, cfg.run.gravity_m_s2), materials, cache_dir=cfg.cache_dir,
+    bed = prepare_bed(bed_at_gravity(cfg.bed, cfg.run.gravity_m_s2), cfg.materials, cache_dir=cfg.cache_dir,
                       progress=False)
-    return cfg, materials, bed
+    return cfg, bed
 
 
 @pytest.fixture(scope="session")
@@ -34,9 +31,9 @@ def bed_recording(coarse, tmp_path_factory):
     from screw_vehicle_sim.craft_sim import BedSimulation
     from screw_vehicle_sim.demo import run_demo
 
-    cfg, materials, bed = coarse
+    cfg, bed = coarse
     out = tmp_path_factory.mktemp("bed_recording")
-    sim = BedSimulation(cfg, materials=materials, bed=bed, progress=False)
+    sim = BedSimulation(cfg, bed=bed, progress=False)
     record, _, _ = run_demo(out, [(0.0, 60.0)], 3.0, simulation="bed", prepared=sim, analyze=False,
                             node_params={"mocap.dropout_probability": 0.05, "mocap.seed": 11})
     return record

@@ -66,8 +66,8 @@ def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(tri
     from screw_vehicle_sim.dem.params import material_table
 
     rec, _ = trial
-    cfg, materials, _ = coarse
-    pivot = build_craft(cfg.craft, material_table(materials)).markers_m.mean(axis=0)
+    cfg, _ = coarse
+    pivot = build_craft(cfg.craft, material_table(cfg.materials)).markers_m.mean(axis=0)
     gt = rec.ground_truth
     true_pivot = np.array([v[:3] + quat_matrix(v[6:10]) @ pivot for v in gt.values])
     t = rec.pose.t_s - 5e-3

@@ -89,3 +89,23 @@ def test_a_bed_too_small_for_the_craft_is_refused_naming_the_bed_size():
     bed = SettledBed(spheres([[0.015, 0.015, 0.001]]), np.zeros(3), np.array([0.03, 0.03, 0.002]), None, None)
     with pytest.raises(ConfigError, match=r"make bed.length_m/width_m larger"):
         place_craft(model, bed, rear_clearance_m=0.01, drop_gap_m=5e-4)
+
+
+def test_a_run_configuration_lays_its_materials_block_over_its_materials_file():
+    """run_dem_small: the paper's materials with glass 100x softer, everything else the file's;
+    an interaction override is matched by its pair in either order; one without a pair is refused."""
+    from screw_vehicle_sim.dem.params import merge_materials
+    from screw_vehicle_sim.runs import load_run_config
+
+    paper, small = load_run_config("run_coarse").materials, load_run_config("run_dem_small").materials
+    assert small.materials["glass"].youngs_modulus_pa == 7.0e5 and paper.materials["glass"].youngs_modulus_pa == 7.0e7
+    assert small.materials["abs"] == paper.materials["abs"] and small.interactions == paper.interactions
+    base = paper.model_dump()
+    merged = merge_materials(base, {"interactions": [{"pair": ["abs", "glass"], "static_friction": 0.3}]})
+    changed = [i for i in merged["interactions"] if sorted(i["pair"]) == ["abs", "glass"]]
+    assert len(changed) == 1 and changed[0]["static_friction"] == 0.3
+    assert changed[0]["rolling_friction"] == next(i.rolling_friction for i in paper.interactions
+                                                  if sorted(i.pair) == ["abs", "glass"])
+    assert len(merged["interactions"]) == len(base["interactions"])
+    with pytest.raises(ConfigError, match=r"materials.interactions\[0\]"):
+        merge_materials(base, {"interactions": [{"static_friction": 0.3}]})

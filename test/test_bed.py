@@ -6,14 +6,13 @@ import pytest
 
 from screw_vehicle_sim.config import load
 from screw_vehicle_sim.dem.bed import BedConfig, load_bed, prepare_bed
-from screw_vehicle_sim.dem.params import MaterialsParams
 from screw_vehicle_sim.errors import StateFileError
 
 
 @pytest.fixture(scope="module")
 def small_bed(tmp_path_factory):
     cfg = load(BedConfig, "bed_small")
-    materials = load(MaterialsParams, cfg.materials_file)
+    materials = cfg.materials
     cache = tmp_path_factory.mktemp("beds")
     logger = logging.getLogger("screw_vehicle_sim")
     records = []

@@ -18,7 +18,8 @@ pytest.importorskip("rclpy")
 pytest.importorskip("distributed")
 
 from screw_vehicle_sim import campaigns  # noqa: E402
-from screw_vehicle_sim.errors import ConfigError  # noqa: E402
+from screw_vehicle_sim.config import config_dir  # noqa: E402
+from screw_vehicle_sim.errors import ConfigError, ResultsInUseError  # noqa: E402
 
 COMPARED = ("velocity_m_s", "screw_rpm", "travel_ratio", "power_w", "rpm_setpoint")
 
@@ -49,6 +50,18 @@ def test_expansion_hashes_resolved_configurations_and_validates_levels(tmp_path)
     # a dotted factor reaches the run configuration; a bad level names the factor's field
     dotted = campaigns.expand(_spec(tmp_path, factors={"rft.drag_factor": [0.5, 2.0]}, seeds=1))
     assert [r.run_config["rft"]["drag_factor"] for r in dotted] == [0.5, 2.0]
+    # the materials are part of the run's content: a field of theirs, or another materials file
+    # with one friction changed, is another run
+    soft = campaigns.expand(_spec(tmp_path, factors={"materials.materials.abs.youngs_modulus_pa": [1e9, 2e9]}, seeds=1))
+    assert [r.run_config["materials"]["materials"]["abs"]["youngs_modulus_pa"] for r in soft] == [1e9, 2e9]
+    materials = yaml.safe_load((config_dir() / "materials.yaml").read_text())
+    materials["interactions"][0]["static_friction"] += 0.01
+    (tmp_path / "materials_x.yaml").write_text(yaml.safe_dump(materials))
+    same = campaigns.expand(_spec(tmp_path, factors={"rpm": [30]}, seeds=1))
+    other = campaigns.expand(_spec(tmp_path, factors={"rpm": [30], "materials_file": [str(tmp_path / "materials_x")]},
+                                   seeds=1))
+    assert same[0].key != other[0].key
+    assert other[0].run_config["materials"]["interactions"][0] == materials["interactions"][0]
     with pytest.raises(ConfigError, match="rpm"):
         campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 999]}))
     with pytest.raises(ConfigError, match="same configuration"):
@@ -119,6 +132,19 @@ def test_a_sigkilled_campaign_resumes_without_rerunning_finished_runs(tmp_path):
     assert all(after[k] == v for k, v in finished_before.items())  # not run again
     assert not list(root.glob("runs/.*.tmp"))  # the interrupted run's leftovers are gone
     assert len(campaigns.rows(spec)) == 5
+
+
+def test_a_second_campaign_on_a_results_folder_in_use_is_refused_and_loses_nothing(tmp_path):
+    """Starting clears the unfinished run folders of an earlier start; with another campaign still
+    running there they are that one's runs in progress, so the second start is refused."""
+    spec = _spec(tmp_path, "busy", seeds=1)
+    root = campaigns.results_dir(spec)
+    in_progress = root / "runs" / ".0123456789abcdef.1.deadbeef.tmp"
+    in_progress.mkdir(parents=True)
+    with campaigns._results_lock(root):
+        with pytest.raises(ResultsInUseError, match=f"pid {os.getpid()}"):
+            campaigns.run_campaign(spec, serial=True, progress=False)
+    assert in_progress.is_dir()
 
 
 def test_a_run_that_raises_is_reported_and_the_others_finish(tmp_path):

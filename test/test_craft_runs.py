@@ -12,8 +12,6 @@ import math
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.config import load
-from screw_vehicle_sim.dem.params import MaterialsParams
 from screw_vehicle_sim.runs import load_run_config, run
 
 G = 9.81
@@ -25,8 +23,8 @@ _RUNS = {}
 def _run(coarse, **overrides):
     key = tuple(sorted(overrides.items()))
     if key not in _RUNS:
-        cfg, materials, bed = coarse
-        _RUNS[key] = run(cfg.with_overrides(**overrides), materials=materials, bed=bed, progress=False)
+        cfg, bed = coarse
+        _RUNS[key] = run(cfg.with_overrides(**overrides), bed=bed, progress=False)
     return _RUNS[key]
 
 
@@ -89,8 +87,7 @@ def test_paper_config_is_the_papers_grains_materials_and_step():
     p = cfg.bed.particles
     assert (p.shape, p.aspect_ratio, p.mean_diameter_m, p.diameter_std_m) == ("clump2", 1.1, 2e-3, 1e-4)
     assert cfg.bed.dem.timestep_s == 4.84e-6  # paper Table 1
-    materials = load(MaterialsParams, cfg.materials_file)
-    glass_abs = next(i for i in materials.interactions if set(i.pair) == {"glass", "abs"})
+    glass_abs = next(i for i in cfg.materials.interactions if set(i.pair) == {"glass", "abs"})
     assert (glass_abs.restitution, glass_abs.static_friction, glass_abs.rolling_friction) == (0.7, 0.174, 0.162)
 
 
@@ -108,8 +105,8 @@ def test_a_run_that_blows_up_part_way_hands_back_what_it_recorded(coarse, monkey
         real_step(self)
 
     monkeypatch.setattr(BedSimulation, "step", failing_step)
-    cfg, materials, bed = coarse
-    r = run(cfg.with_overrides(duration_s=0.05), materials=materials, bed=bed, progress=False)
+    cfg, bed = coarse
+    r = run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False)
     assert len(r.series["time_s"]) == 30 and "non-finite" in r.summary["failure"]
     assert "STOPPED EARLY" in format_summary(r.summary)
     r.save(tmp_path)  # and it can be saved like any run

@@ -28,7 +28,7 @@ from scipy.spatial import cKDTree
 
 from ..config import Params
 from ..errors import ConfigError, StateFileError
-from .params import DemParams, MaterialsParams, MaterialTable, material_table
+from .params import DemParams, MaterialsParams, MaterialTable, material_table, materials_from_file
 from .particles import (PARTICLE_FIELDS, ClumpTemplate, Particles, make_particles, random_quaternions,
                         sample_diameters, sphere_template, two_sphere_clump)
 from .simulation import DemSimulation, box_planes
@@ -83,11 +83,15 @@ class BedParams(Params):
 
 
 class BedConfig(Params):
-    """config/bed*.yaml: the bed, plus where the materials come from."""
+    """config/bed*.yaml: the bed and its materials (``materials_file``'s, with the fields of an
+    optional ``materials`` block laid over them: ``params.materials_from_file``)."""
 
-    materials_file: str = "materials"
+    materials_file: str | None = "materials"
+    materials: MaterialsParams
     bed: BedParams
     cache_dir: str | None = None
+
+    _materials_from_file = model_validator(mode="before")(materials_from_file)
 
 
 @dataclass

@@ -48,6 +48,41 @@ class MaterialsParams(Params):
         return self
 
 
+def merge_materials(base: dict, over: dict) -> dict:
+    """A partial materials block ``over`` laid over a whole one ``base`` (both in the layout of
+    config/materials.yaml): materials by name and interactions by pair (in either order), each
+    field by field; materials and pairs that ``base`` lacks are added."""
+    merged = {**base, **{k: v for k, v in over.items() if k not in ("materials", "interactions")}}
+    merged["materials"] = {name: {**base.get("materials", {}).get(name, {}), **fields}
+                           for name, fields in {**base.get("materials", {}), **over.get("materials", {})}.items()}
+    interactions = [dict(it) for it in base.get("interactions", [])]
+    for k, it in enumerate(over.get("interactions", [])):
+        if not isinstance(it, dict) or "pair" not in it:
+            raise ConfigError(f"materials.interactions[{k}]: an override names its pair (got {it!r})")
+        same = [old for old in interactions if sorted(old.get("pair", ())) == sorted(it["pair"])]
+        if same:
+            same[0].update({key: v for key, v in it.items() if key != "pair"})
+        else:
+            interactions.append(dict(it))
+    merged["interactions"] = interactions
+    return merged
+
+
+def materials_from_file(data):
+    """For a configuration's ``model_validator(mode="before")``: its ``materials`` block becomes
+    the content of ``materials_file`` with the block's own fields laid over it (``merge_materials``),
+    so the validated configuration carries the materials it runs with (and a content hash of it
+    sees them). ``materials_file: null`` takes the block as it is."""
+    if not isinstance(data, dict):
+        return data
+    name = data.get("materials_file", "materials")
+    if name is None:
+        return data
+    from ..config import load_yaml
+
+    return {**data, "materials": merge_materials(load_yaml(name), data.get("materials") or {})}
+
+
 class ContactModelParams(Params):
     """Choices of the Hertz-Mindlin implementation (see dem/contact.py)."""
 

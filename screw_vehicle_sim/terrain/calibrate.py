@@ -32,10 +32,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..config import load
 from ..dem.bed import prepare_bed
 from ..dem.mesh import MeshBody, box_mesh
-from ..dem.params import MaterialsParams, material_table
+from ..dem.params import material_table
 from ..dem.simulation import DemSimulation, box_planes
 from .rft import RftParams, RftTerrain
 
@@ -220,7 +219,7 @@ def main(argv=None) -> int:
     cfg = load_run_config(args.config)
     if cfg.bed is None:
         raise SystemExit(f"--config {args.config}: calibration needs a DEM bed (terrain: dem)")
-    materials = load(MaterialsParams, cfg.materials_file)
+    materials = cfg.materials
     table = material_table(materials)
     bed_params = cfg.bed.model_copy(update={"length_m": args.footprint, "width_m": args.footprint, "n_particles": None})
     bed = prepare_bed(bed_params, materials, cache_dir=cfg.cache_dir)
