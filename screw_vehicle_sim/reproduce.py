@@ -103,7 +103,9 @@ def run_coupling_study(config_name: str, case: str, divisors: list[int], out: Pa
               f"sem_mm_s={1e3 * s['summary']['steady_velocity_sem_m_s']:.2f}", flush=True)
 
 
-def _load_summaries(out: Path, sub: str = "runs") -> list[dict]:
+def load_summaries(out: Path, sub: str = "runs") -> list[dict]:
+    """The summaries of the runs under ``out/sub/*/run.json`` (a reproduction's or the width
+    check's), each with its bed and folder name; steady figures re-analysed where the series are."""
     rows = []
     for f in sorted((out / sub).glob("*/run.json")):
         doc = json.loads(f.read_text())
@@ -128,7 +130,7 @@ def report(out: Path) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = _load_summaries(out)
+    rows = load_summaries(out)
     paper = load_paper_reference()
     earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
     lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
@@ -203,7 +205,7 @@ def report(out: Path) -> str:
                 pp = f"{paper['gravity_scaling'][name]['power_percent_of_prediction'][i]:.1f}"
             text.append(f"| {r['screw']} | {name or r['gravity_m_s2']} | {r['rpm']:g} | {r['rpm'] / math.sqrt(q):.1f} | "
                         f"{100 * r['steady_velocity_m_s'] / v_pred:.1f} | {100 * r['steady_power_w'] / p_pred:.1f} | {pv} | {pp} |")
-    widths = _load_summaries(out, "width")
+    widths = load_summaries(out, "width")
     if widths:
         text += ["", "## Bed-width check (wall effects)", "", "| screw | rpm | bed width [mm] | V [mm/s] | V/V_ns |",
                  "|---|---|---|---|---|"]

@@ -88,7 +88,7 @@ def fit_on_craft_runs(base: str, dem_rows: list[dict], screw: str) -> tuple[dict
 
 
 def _rows(folder: Path) -> dict:
-    return {_key(r): r for r in reproduce._load_summaries(folder)} if (folder / "runs").is_dir() else {}
+    return {_key(r): r for r in reproduce.load_summaries(folder)} if (folder / "runs").is_dir() else {}
 
 
 def _v(row) -> float:
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     cases = reproduce.DEFAULT_CASES
     reproduce.run_cases(args.config, cases, args.out / "plate")
     reproduce.report(args.out / "plate")
-    dem_rows = reproduce._load_summaries(args.dem)
+    dem_rows = reproduce.load_summaries(args.dem)
     fit_file = args.out / "craft_fit" / "fit.json"
     if fit_file.is_file():  # fitted before: the runs resume with the same coefficients
         doc = json.loads(fit_file.read_text())
