@@ -184,17 +184,28 @@ class PayloadMass(FieldEffect):
     field = "craft.chassis_mass_kg"
 
 
-class ScrewFriction(FieldEffect):
+class ScrewFriction(Effect):
     """Grain-screw friction differs from the glass-ABS coefficient of the paper's Table 1
     (0.174): printed ABS is ridged along its layers and wears, and friction on the flights
-    sets both how hard the screw pulls and how much torque it takes. RFT only here (on the DEM
-    it is a materials-table change)."""
+    sets both how hard the screw pulls and how much torque it takes. On the DEM it changes the
+    static friction of the grains' interaction with the screws' material in the run's
+    materials; on RFT, the medium's Coulomb friction."""
 
     name = "screw_friction"
     acts_on = "contact law"
     parameters = (Parameter("delta_friction", "-", 0.0, -0.15, 0.8, 0.1),)
-    backends = frozenset({"rft"})
-    field = "rft.friction"
+
+    def configure(self, data, values):
+        delta = values["delta_friction"]
+        if data.get("terrain") != "dem":
+            data["rft"]["friction"] += delta
+            return
+        pair = sorted([data["bed"]["particles"]["material"], data["craft"]["screw_material"]])
+        for interaction in data["materials"]["interactions"]:
+            if sorted(interaction["pair"]) == pair:
+                interaction["static_friction"] += delta
+                return
+        raise ConfigError(f"effects.screw_friction: the materials have no interaction {pair}")
 
 
 class BedPacking(FieldEffect):
