@@ -6,6 +6,11 @@
 Writes ``twins.md`` (one row per twin: what was hidden, what ranked first, whether it was
 accepted, the fitted value and its 95 % interval, held-out error and chi2_red before and
 after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
+
+``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
+hidden payload at P6/P8 x 60/90 rpm, with ``--trials`` trials per condition and ``--seeds``
+beds per prediction; writes ``dem_twin.md`` and its report ``dem_payload/``. Some 150 runs of
+``--duration`` seconds (about 12 s of one core per simulated second each).
 """
 from __future__ import annotations
 
@@ -33,49 +38,87 @@ TWINS = [  # (label, hidden effects, the model under test has the user's plug-in
 PLUGIN = "test.effect_plugins:Bulldozing"
 
 
+DEM_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P6", "P8") for r in (60, 90)]
+DEM_HIDDEN = {"payload_mass": {"added_mass_kg": 0.4}}
+DEM_CANDIDATES = ["payload_mass", "tether_drag", "screw_friction", "gear_ratio_error"]
+HEADER = ["| twin | hidden (truth) | ranked first | accepted | fitted value (95 % interval) | held-out RMS z "
+          "before -> after | chi2_red before -> after (truth's) | runs, wall |", "|---|---|---|---|---|---|---|---|"]
+
+
+def twin_row(label: str, hidden: dict, steps, floor: float, runs: int, wall_s: float) -> str:
+    """One twin's line of the table (``HEADER``) from ``improve``'s steps."""
+    d, dec = steps[0].diagnosis, steps[0].decision
+    fitted = held = chi = ""
+    if dec is not None:
+        name, par = dec.fit.names[0]
+        lo, hi = dec.fit.interval95(name, par)
+        fitted = f"{name}.{par} = {dec.fit.effects[name][par]:.4g} ({lo:.4g} .. {hi:.4g})"
+        held = f"{dec.figures['holdout_before']:.2f} -> {dec.figures['holdout_after']:.2f}"
+        chi = f"{steps[0].comparison.chi2_red:.3g} -> {dec.fit.comparison.chi2_red:.3g} ({floor:.3g})"
+    first = d.candidates[0].name if d.candidates else ""
+    conf = "; ".join(f"{e['pair'][0]} ~ {e['pair'][1]}, measure {e['suggest']} "
+                     f"({e['separation_sigma']:.1f} sigma; {e['trials_for_3_sigma']} trials for 3)" for e in d.confounded)
+    truth_txt = ", ".join(f"{n}.{p} = {v:g}" for n, vals in hidden.items() for p, v in vals.items()) or "none"
+    return (f"| {label} | {truth_txt} | {first} | {'yes' if dec and dec.accepted else 'no'}"
+            f"{' (indistinguishable: ' + conf + ')' if conf else ''} | {fitted} | {held} | {chi} | "
+            f"{runs}, {wall_s:.0f} s |")
+
+
+def rft_twins(out: Path, predictor: Predictor) -> list[str]:
+    spec = load_model_spec("model_rft")
+    user_spec = spec.model_copy(update={"plugins": [PLUGIN]})
+    base, user = Model.from_spec(spec), Model.from_spec(user_spec)
+    rows = list(HEADER)
+    for label, hidden, with_plugin in TWINS:
+        t0, runs0 = time.perf_counter(), predictor.runs_done
+        truth = user.with_effects(hidden)
+        meas = twin_measurements(truth, CONDITIONS, predictor, trials=3, seed=1)
+        steps = improve(user if with_plugin else base, meas, predictor, max_effects=1, top=3, final_diagnosis=False)
+        floor = compare(truth, meas, predictor).chi2_red
+        rows.append(twin_row(label, hidden, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0))
+        if label.startswith("out of library"):
+            write_report(steps, out / ("bulldozing_after" if with_plugin else "bulldozing_before"),
+                         user_spec if with_plugin else spec, title=f"Twin: {label}")
+        print(rows[-1], flush=True)
+    return rows
+
+
+def dem_twin(out: Path, predictor: Predictor, duration_s: float, trials: int, seeds: int) -> list[str]:
+    base = load_model_spec("model_dem")
+    spec = type(base).model_validate(base.model_dump() | {"duration_s": duration_s, "seeds": seeds})
+    model = Model.from_spec(spec)
+    t0, runs0 = time.perf_counter(), predictor.runs_done
+    truth = model.with_effects(DEM_HIDDEN)
+    meas = twin_measurements(truth, DEM_CONDITIONS, predictor, trials=trials, seed=1)
+    steps = improve(model, meas, predictor, max_effects=1, candidates=DEM_CANDIDATES, top=1, final_diagnosis=False)
+    floor = compare(truth, meas, predictor).chi2_red
+    write_report(steps, out / "dem_payload", spec, title="Twin on the DEM: hidden payload")
+    label = f"payload, DEM ({duration_s:g} s runs, {trials} trials, {seeds} beds a prediction)"
+    rows = HEADER + [twin_row(label, DEM_HIDDEN, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0)]
+    print(rows[-1], flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="docs/diagnosis")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", help="folder caching the model's runs")
+    ap.add_argument("--dem", action="store_true", help="the DEM twin instead of the RFT twins")
+    ap.add_argument("--duration", type=float, default=3.0, help="DEM twin: simulated seconds a run")
+    ap.add_argument("--trials", type=int, default=4, help="DEM twin: trials a condition")
+    ap.add_argument("--seeds", type=int, default=3, help="DEM twin: beds a prediction")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    spec = load_model_spec("model_rft")
-    user_spec = spec.model_copy(update={"plugins": [PLUGIN]})
-    base, user = Model.from_spec(spec), Model.from_spec(user_spec)
-    rows = ["| twin | hidden (truth) | ranked first | accepted | fitted value (95 % interval) | held-out RMS z "
-            "before -> after | chi2_red before -> after (truth's) | runs, wall |", "|---|---|---|---|---|---|---|---|"]
     with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
-        for label, hidden, with_plugin in TWINS:
-            t0, runs0 = time.perf_counter(), predictor.runs_done
-            truth = user.with_effects(hidden)
-            meas = twin_measurements(truth, CONDITIONS, predictor, trials=3, seed=1)
-            model = user if with_plugin else base
-            steps = improve(model, meas, predictor, max_effects=1, top=3, final_diagnosis=False)
-            d, dec = steps[0].diagnosis, steps[0].decision
-            floor = compare(truth, meas, predictor).chi2_red
-            fitted = held = chi = ""
-            if dec is not None:
-                name, par = dec.fit.names[0]
-                lo, hi = dec.fit.interval95(name, par)
-                fitted = f"{name}.{par} = {dec.fit.effects[name][par]:.4g} ({lo:.4g} .. {hi:.4g})"
-                held = f"{dec.figures['holdout_before']:.2f} -> {dec.figures['holdout_after']:.2f}"
-                chi = f"{steps[0].comparison.chi2_red:.3g} -> {dec.fit.comparison.chi2_red:.3g} ({floor:.3g})"
-            first = d.candidates[0].name if d.candidates else ""
-            conf = "; ".join(f"{e['pair'][0]} ~ {e['pair'][1]}, measure {e['suggest']} "
-                             f"({e['separation_sigma']:.1f} sigma; {e['trials_for_3_sigma']} trials for 3)" for e in d.confounded)
-            truth_txt = ", ".join(f"{n}.{p} = {v:g}" for n, vals in hidden.items() for p, v in vals.items()) or "none"
-            rows.append(f"| {label} | {truth_txt} | {first} | {'yes' if dec and dec.accepted else 'no'}"
-                        f"{' (indistinguishable: ' + conf + ')' if conf else ''} | {fitted} | {held} | {chi} | "
-                        f"{predictor.runs_done - runs0}, {time.perf_counter() - t0:.0f} s |")
-            if label.startswith("out of library"):
-                write_report(steps, out / ("bulldozing_after" if with_plugin else "bulldozing_before"),
-                             user_spec if with_plugin else spec, title=f"Twin: {label}")
-            print(rows[-1], flush=True)
-    (out / "twins.md").write_text("\n".join(rows) + "\n")
-    print(f"wrote {out / 'twins.md'}")
+        if args.dem:
+            rows, name = dem_twin(out, predictor, args.duration, args.trials, args.seeds), "dem_twin.md"
+        else:
+            rows, name = rft_twins(out, predictor), "twins.md"
+    (out / name).write_text("\n".join(rows) + "\n")
+    print(f"wrote {out / name}")
     return 0
 
 
