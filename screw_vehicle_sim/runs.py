@@ -91,7 +91,7 @@ def parse_gravity(text: str) -> str | float:
 class RunConfig(Params):
     """config/run_*.yaml: terrain, craft and protocol of one run. ``terrain: dem`` drives on
     the DEM ``bed``; ``terrain: rft`` on the resistive-force half-space of ``rft``. ``materials``:
-    ``materials_file``'s content with the fields of the file's own ``materials`` block laid over
+    ``materials_file``'s content with the fields of the run file's own ``materials`` block laid over
     it (``dem.params.materials_from_file``), so the validated configuration carries them."""
 
     materials_file: str | None = "materials"
