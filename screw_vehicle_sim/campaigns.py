@@ -240,7 +240,12 @@ def _execute(run: RunSpec, root: Path) -> dict:
     tmp = root / "runs" / f".{run.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
     tmp.mkdir(parents=True)
     t0 = time.perf_counter()
-    record = {"key": run.key, "levels": run.levels, "seed": run.seed, "duration_s": run.duration_s}
+    from .runs import git_revision
+
+    # the key is the configuration's, not the code's: a DEM run under other code is another
+    # realisation of a chaotic bed, so the row says which code made it
+    record = {"key": run.key, "levels": run.levels, "seed": run.seed, "duration_s": run.duration_s,
+              "code_revision": git_revision()}
     try:
         from .analysis.pipeline import analyze_one
 

@@ -132,6 +132,7 @@ def test_a_sigkilled_campaign_resumes_without_rerunning_finished_runs(tmp_path):
     assert all(after[k] == v for k, v in finished_before.items())  # not run again
     assert not list(root.glob("runs/.*.tmp"))  # the interrupted run's leftovers are gone
     assert len(campaigns.rows(spec)) == 5
+    assert all(json.loads(p.read_text())["code_revision"] for p in root.glob("runs/*/row.json"))
 
 
 def test_a_second_campaign_on_a_results_folder_in_use_is_refused_and_loses_nothing(tmp_path):
