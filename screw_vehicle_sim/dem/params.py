@@ -7,7 +7,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from ..config import Params
+from ..config import Params, deep_merge, load_yaml
 from ..errors import ConfigError
 from .contact import (HISTORY_DISPLACEMENT, HISTORY_FORCE, damping_beta,
                       effective_shear_modulus, effective_youngs_modulus)
@@ -52,9 +52,7 @@ def merge_materials(base: dict, over: dict) -> dict:
     """A partial materials block ``over`` laid over a whole one ``base`` (both in the layout of
     config/materials.yaml): materials by name and interactions by pair (in either order), each
     field by field; materials and pairs that ``base`` lacks are added."""
-    merged = {**base, **{k: v for k, v in over.items() if k not in ("materials", "interactions")}}
-    merged["materials"] = {name: {**base.get("materials", {}).get(name, {}), **fields}
-                           for name, fields in {**base.get("materials", {}), **over.get("materials", {})}.items()}
+    merged = deep_merge(base, {k: v for k, v in over.items() if k != "interactions"})  # a list: by pair below
     interactions = [dict(it) for it in base.get("interactions", [])]
     for k, it in enumerate(over.get("interactions", [])):
         if not isinstance(it, dict) or "pair" not in it:
@@ -78,8 +76,6 @@ def materials_from_file(data):
     name = data.get("materials_file", "materials")
     if name is None:
         return data
-    from ..config import load_yaml
-
     return {**data, "materials": merge_materials(load_yaml(name), data.get("materials") or {})}
 
 
