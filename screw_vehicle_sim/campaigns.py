@@ -125,6 +125,21 @@ def _set_dotted(data: dict, dotted: str, value) -> dict:
     return deep_merge(data, out)
 
 
+def _give_way_to_named_files(data: dict, levels: dict) -> None:
+    """A level naming a file (``materials_file``, ``rft_file``) gets that file's fields. The
+    resolved block (the base's file merged with the base's own overrides) is laid over the file
+    when the run is validated, so the fields the level's file sets are dropped from it first;
+    the base's other overrides (e.g. run_rft's ``rft.interval_s``) stay."""
+    from .config import load_yaml
+
+    for file_field, block in (("materials_file", "materials"), ("rft_file", "rft")):
+        if levels.get(file_field) is None:
+            continue
+        content = load_yaml(levels[file_field])
+        fields = content if block == "materials" else content.get(block) or {}
+        data[block] = {k: v for k, v in (data.get(block) or {}).items() if k not in fields}
+
+
 def config_at(base, levels: dict, seed: int = 0, edit: Callable[[dict], None] | None = None):
     """The run configuration (``runs.RunConfig``) of ``base`` at factor ``levels`` (``screw``,
     ``rpm``, ``gravity`` or a dotted field) and bed ``seed`` offset; ``edit(data)`` may change the
@@ -134,8 +149,7 @@ def config_at(base, levels: dict, seed: int = 0, edit: Callable[[dict], None] | 
 
     data = base.model_dump(mode="json")
     data["rft_file"] = None  # the medium is already merged into data["rft"]
-    if "materials_file" in levels:  # the resolved block would override the level's file
-        data.pop("materials")
+    _give_way_to_named_files(data, levels)
     for name, value in levels.items():
         if name == "screw":
             data = _set_dotted(data, "craft.screw", value)

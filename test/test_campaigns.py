@@ -62,6 +62,14 @@ def test_expansion_hashes_resolved_configurations_and_validates_levels(tmp_path)
                                    seeds=1))
     assert same[0].key != other[0].key
     assert other[0].run_config["materials"]["interactions"][0] == materials["interactions"][0]
+    # a level naming another RFT medium gets that medium's fields; the base's own rft overrides
+    # (run_rft's interval_s) stay
+    medium = yaml.safe_load((config_dir() / "rft_coarse.yaml").read_text())
+    medium["rft"]["drag_factor"] = 0.5
+    (tmp_path / "rft_x.yaml").write_text(yaml.safe_dump(medium))
+    renamed = campaigns.expand(_spec(tmp_path, factors={"rpm": [30], "rft_file": [str(tmp_path / "rft_x")]}, seeds=1))
+    assert renamed[0].run_config["rft"]["drag_factor"] == 0.5 != same[0].run_config["rft"]["drag_factor"]
+    assert renamed[0].run_config["rft"]["interval_s"] == same[0].run_config["rft"]["interval_s"] == 0.002
     with pytest.raises(ConfigError, match="rpm"):
         campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 999]}))
     with pytest.raises(ConfigError, match="same configuration"):
