@@ -5,7 +5,7 @@
 rft:
   penetration_coefficient: 14.929552199700135
   drag_factor: 0.9807631147029234
-  friction: 0.174
+  grain_material: glass
   lateral_pressure_k: 0.5
   bulk_density_kg_m3: 1509.2329545454545
   grain_diameter_m: 0.008

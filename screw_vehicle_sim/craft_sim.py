@@ -304,7 +304,7 @@ class RftSimulation(CoupledSimulation):
                                          x=(0.0, 0.0, surface + rp.drop_gap_m - self.model.lowest_point_m))
         self.drives = CraftDrives(config.craft.drive, interval_s=config.rft.interval_s)
         gravity = rp.gravity_vector_m_s2
-        self.craft = CoupledCraft(lambda meshes: RftTerrain(config.rft, meshes, gravity), list(self.model.parts),
+        self.craft = CoupledCraft(lambda meshes: RftTerrain(config.rft_medium(), meshes, gravity), list(self.model.parts),
                                   self.model.inertia, self.start_state, self.drives,
                                   external_load(self.model) if external_load else None)
         self.interval_s = self.craft.coupling_interval_s

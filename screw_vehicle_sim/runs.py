@@ -125,6 +125,14 @@ class RunConfig(Params):
             raise ValueError("bed: required when terrain is 'dem' (or set terrain: rft)")
         return self
 
+    def rft_medium(self) -> RftParams:
+        """The ``rft`` block with its friction resolved: the medium's own if it sets one, else the
+        static friction of its grains on the screws' material in the run's materials."""
+        if self.rft.friction is not None:
+            return self.rft
+        it = self.materials.interaction(self.rft.grain_material, self.craft.screw_material)
+        return self.rft.model_copy(update={"friction": it.static_friction})
+
     def with_overrides(self, **run_fields) -> "RunConfig":
         """A copy with some ``run`` fields (or ``screw``) replaced, validated again."""
         data = self.model_dump()

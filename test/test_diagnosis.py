@@ -50,13 +50,20 @@ def test_an_effect_at_its_off_value_is_the_model_without_it():
     assert cfg["motor"]["gear_ratio"] == pytest.approx(52.5) and cfg["host_counts_per_rev"] == pytest.approx(3200)
 
 
-def test_screw_friction_on_the_dem_changes_the_grain_screw_interaction_only():
-    model = Model.from_spec(load_model_spec("model_dem"))
-    before = model.task(CONDITIONS[0], 0)["config"]["materials"]["interactions"]
-    after = model.with_effects({"screw_friction": {"delta_friction": 0.1}}).task(CONDITIONS[0], 0)
-    changed = [(a, b) for a, b in zip(before, after["config"]["materials"]["interactions"]) if a != b]
+@pytest.mark.parametrize("spec", ["model_dem", "model_rft"])
+def test_screw_friction_changes_the_grain_screw_interaction_only(spec):
+    """On both terrains: the RFT medium reads its friction from the same materials table."""
+    from screw_vehicle_sim.runs import RunConfig
+
+    model = Model.from_spec(load_model_spec(spec))
+    before = model.task(CONDITIONS[0], 0)["config"]
+    after = model.with_effects({"screw_friction": {"delta_friction": 0.1}}).task(CONDITIONS[0], 0)["config"]
+    changed = [(a, b) for a, b in zip(before["materials"]["interactions"], after["materials"]["interactions"]) if a != b]
     assert len(changed) == 1 and sorted(changed[0][0]["pair"]) == ["abs", "glass"]
     assert changed[0][1]["static_friction"] == pytest.approx(changed[0][0]["static_friction"] + 0.1)
+    if spec == "model_rft":
+        mu = [RunConfig.model_validate(c).rft_medium().friction for c in (before, after)]
+        assert mu[1] == pytest.approx(mu[0] + 0.1) and mu[0] == changed[0][0]["static_friction"]
 
 
 class Cable(Effect):

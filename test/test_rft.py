@@ -9,6 +9,7 @@ from screw_vehicle_sim.runs import load_run_config, run
 from screw_vehicle_sim.terrain.rft import RftParams, RftTerrain, generic_alpha
 
 RHO, G = 1500.0, 9.81
+MU = 0.174  # glass on ABS (config/materials.yaml): a bare RftParams leaves it to the run's materials
 
 
 def _plate_load(params, extents, centre_z, velocity, gravity=G):
@@ -31,7 +32,7 @@ def test_generic_coefficients_are_normalised_to_vertical_penetration():
 
 def calibrated(**update) -> RftParams:
     """The medium of run_rft (config/rft_coarse.yaml, fitted to DEM plate intrusion)."""
-    return load_run_config("run_rft").rft.model_copy(update=update)
+    return load_run_config("run_rft").rft_medium().model_copy(update=update)
 
 
 @pytest.mark.parametrize("friction", [0.0, 0.3])
@@ -67,7 +68,7 @@ def test_vertical_plate_dragged_horizontally_follows_the_depth_linear_law():
 
 
 def test_above_the_surface_and_at_rest_nothing_and_forces_resist_motion():
-    p = RftParams(bulk_density_kg_m3=RHO)
+    p = RftParams(friction=MU, bulk_density_kg_m3=RHO)
     f, _ = _plate_load(p, (0.04, 0.04, 0.004), 0.01, (0.0, 0.0, -0.02))
     assert np.all(f == 0.0)
     f, damping = _plate_load(p, (0.04, 0.04, 0.004), -0.02, (0.0, 0.0, 0.0))
@@ -102,7 +103,7 @@ def test_forces_scale_linearly_with_gravity_at_scaled_speed():
             meshes.append(MeshBody(part.geometry, 0, position=x, orientation=o, velocity=v, angular_velocity=w))
         return RftTerrain(params, meshes, (0.0, 0.0, -g)).loads(meshes)[0]
 
-    p = RftParams()
+    p = RftParams(friction=MU)
     earth, moon = loads(G, 1.0, p), loads(q * G, math.sqrt(q), p)
     assert np.abs(earth).max() > 1.0  # the screws are in the grains
     np.testing.assert_allclose(moon, q * earth, rtol=1e-9, atol=1e-12 * np.abs(earth).max())
@@ -166,7 +167,7 @@ def test_calibration_fit_recovers_known_coefficients_from_noisy_intrusion_record
     force noise: both coefficients come back within 3 standard errors and 5 %."""
     from screw_vehicle_sim.terrain.calibrate import IntrusionRecord, fit_rft, rft_prediction
 
-    truth = RftParams(penetration_coefficient=31.0, drag_factor=1.6, bulk_density_kg_m3=RHO)
+    truth = RftParams(friction=MU, penetration_coefficient=31.0, drag_factor=1.6, bulk_density_kg_m3=RHO)
     rng = np.random.default_rng(7)
     depth = np.linspace(0.0, 0.035, 60)
     pen = np.column_stack([np.zeros(60), np.zeros(60), 0.002 - depth])
@@ -180,12 +181,22 @@ def test_calibration_fit_recovers_known_coefficients_from_noisy_intrusion_record
         clean = rft_prediction(truth, rec, G)
         rec.force_n = clean + 0.03 * np.abs(clean).max() * rng.normal(size=clean.shape)
         records.append(rec)
-    cal = fit_rft(records, RftParams(penetration_coefficient=10.0, drag_factor=1.0, bulk_density_kg_m3=RHO), G)
+    cal = fit_rft(records, RftParams(friction=MU, penetration_coefficient=10.0, drag_factor=1.0, bulk_density_kg_m3=RHO), G)
     for name, true in (("penetration_coefficient", 31.0), ("drag_factor", 1.6)):
         got = getattr(cal.params, name)
         assert got == pytest.approx(true, rel=0.05)
         assert abs(got - true) < 3 * cal.stderr[name] + 1e-9
     assert all(v < 0.1 for v in cal.relative_rms.values())
+
+
+def test_the_rft_friction_is_the_materials_grain_screw_friction_unless_the_medium_sets_one():
+    cfg = load_run_config("run_rft")
+    assert cfg.rft.friction is None and cfg.rft_medium().friction == MU
+    glass_abs = {"interactions": [{"pair": ["abs", "glass"], "static_friction": 0.3}]}
+    assert load_run_config("run_rft", {"materials": glass_abs}).rft_medium().friction == 0.3
+    assert load_run_config("run_rft", {"rft": {"friction": 0.25}}).rft_medium().friction == 0.25
+    with pytest.raises(ValueError, match="friction"):
+        RftTerrain(cfg.rft, [], (0.0, 0.0, -G))
 
 
 def test_bad_rft_configuration_names_the_field_and_range():

@@ -47,6 +47,13 @@ class MaterialsParams(Params):
                                      f"known: {sorted(self.materials)}")
         return self
 
+    def interaction(self, a: str, b: str) -> InteractionParams:
+        """The interaction of materials ``a`` and ``b`` (in either order)."""
+        for it in self.interactions:
+            if sorted(it.pair) == sorted((a, b)):
+                return it
+        raise ConfigError(f"interactions: no entry for pair [{a}, {b}]")
+
 
 def merge_materials(base: dict, over: dict) -> dict:
     """A partial materials block ``over`` laid over a whole one ``base`` (both in the layout of

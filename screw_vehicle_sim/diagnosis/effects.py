@@ -189,7 +189,8 @@ class ScrewFriction(Effect):
     (0.174): printed ABS is ridged along its layers and wears, and friction on the flights
     sets both how hard the screw pulls and how much torque it takes. On the DEM it changes the
     static friction of the grains' interaction with the screws' material in the run's
-    materials; on RFT, the medium's Coulomb friction."""
+    materials, which the RFT medium reads too (unless its file sets a friction of its own:
+    then that one)."""
 
     name = "screw_friction"
     acts_on = "contact law"
@@ -197,10 +198,14 @@ class ScrewFriction(Effect):
 
     def configure(self, data, values):
         delta = values["delta_friction"]
-        if data.get("terrain") != "dem":
+        if data.get("terrain") == "dem":
+            grain = data["bed"]["particles"]["material"]
+        elif data["rft"].get("friction") is not None:
             data["rft"]["friction"] += delta
             return
-        pair = sorted([data["bed"]["particles"]["material"], data["craft"]["screw_material"]])
+        else:
+            grain = data["rft"]["grain_material"]
+        pair = sorted([grain, data["craft"]["screw_material"]])
         for interaction in data["materials"]["interactions"]:
             if sorted(interaction["pair"]) == pair:
                 interaction["static_friction"] += delta

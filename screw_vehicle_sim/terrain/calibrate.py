@@ -41,7 +41,7 @@ from .rft import RftParams, RftTerrain
 log = logging.getLogger(__name__)
 
 # what a calibration fixes: the medium's coefficients (the numerics stay with the run configuration)
-MEDIUM_FIELDS = ("penetration_coefficient", "drag_factor", "friction", "lateral_pressure_k", "bulk_density_kg_m3",
+MEDIUM_FIELDS = ("penetration_coefficient", "drag_factor", "grain_material", "lateral_pressure_k", "bulk_density_kg_m3",
                  "grain_diameter_m", "provenance")
 
 
@@ -230,6 +230,7 @@ def main(argv=None) -> int:
         "bulk_density_kg_m3": bed.stats.packing_fraction * float(table.density[grain]),
         "surface_z_m": bed.stats.surface_height_m,
         "grain_diameter_m": bed_params.particles.mean_diameter_m,
+        "grain_material": bed_params.particles.material,
         "friction": float(table.mu_s[grain, plate_mat])})
     records = intrusion_tests(bed, table, plate_mat, plate_side_m=args.plate, speed_m_s=args.speed,
                               depth_m=args.depth, drag_distance_m=0.4 * args.footprint)

@@ -64,12 +64,15 @@ C11, C01, CM11, D10 = -0.124, 0.253, 0.007, 0.088
 
 
 class RftParams(Params):
-    """``terrain.rft`` of a run configuration. Coefficients are the calibrated ones of
-    config/rft_glass_beads.yaml unless overridden (see its provenance)."""
+    """``rft`` of a run configuration: the medium. Uncalibrated defaults unless a calibrated
+    medium (``rft_file``, e.g. config/rft_coarse.yaml, see its provenance) or the block sets them."""
 
     penetration_coefficient: float = Field(default=20.0, gt=0.0, le=1000.0)  # xi (dimensionless)
     drag_factor: float = Field(default=1.0, gt=0.0, le=20.0)  # scales alpha_x
-    friction: float = Field(default=0.174, ge=0.0, le=2.0)  # grain-wall Coulomb friction (glass-ABS)
+    # grain-screw Coulomb friction; None: the static friction of grain_material on the craft's
+    # screw material in the run's materials (RunConfig.rft_medium), so both terrains read one table
+    friction: float | None = Field(default=None, ge=0.0, le=2.0)
+    grain_material: str = "glass"
     lateral_pressure_k: float = Field(default=0.5, ge=0.0, le=2.0)  # side pressure / rho g d (Jaky: 1 - sin phi)
     bulk_density_kg_m3: float = Field(default=1500.0, gt=0.0, le=20000.0)  # 2500 kg/m^3 glass at packing 0.6
     surface_z_m: float = 0.0
@@ -284,6 +287,8 @@ class RftTerrain:
         self.g = float(-self.gravity[2])
         if not self.g > 0.0:
             raise ValueError("terrain.rft: gravity must point into the bed (RFT stresses scale with rho g)")
+        if params.friction is None:
+            raise ValueError("terrain.rft.friction: unresolved (RunConfig.rft_medium takes it from the materials)")
         self.interval_s = params.interval_s
         self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces) for m in meshes]
         self._work = [(np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)),
