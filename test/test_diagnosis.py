@@ -141,6 +141,19 @@ def test_recordings_load_through_the_analysis_pipeline(bed_recording):
     assert m.n.tolist() == [[1, 1]] and np.all(np.isfinite(m.mean)) and m.mean[0, 0] > 0
 
 
+def test_a_prediction_stopped_by_a_failing_run_keeps_the_runs_it_finished(tmp_path):
+    import copy
+
+    model = Model.from_spec(load_model_spec("model_rft").model_copy(update={"duration_s": 0.5}))
+    good = model.task(CONDITIONS[0], 0)
+    bad = copy.deepcopy(good)
+    bad["config"]["run"]["rpm"] = float("nan")
+    with Predictor(cache_dir=tmp_path) as predictor, pytest.raises(Exception, match="rpm"):
+        predictor.run_tasks([good, bad])
+    again = Predictor(cache_dir=tmp_path)
+    assert np.isfinite(again.run_tasks([good])[0]["screw_rpm"]) and again.runs_done == 0  # from the disk
+
+
 # ----------------------------------------------------------------- twin experiments
 
 @pytest.fixture(scope="module")

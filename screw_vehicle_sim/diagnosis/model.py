@@ -26,7 +26,7 @@ import logging
 import math
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from functools import lru_cache
 from multiprocessing import get_context
@@ -318,22 +318,32 @@ class Predictor:
                 todo[k] = t
         if todo:
             t0 = time.perf_counter()
-            items = list(todo.items())
-            if self.client is not None:
-                rows = self.client.gather(self.client.map(simulate, [t for _, t in items], pure=False))
-            elif self.workers > 1 and len(items) > 1:
-                if self._pool is None:
-                    self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
-                rows = list(self._pool.map(simulate, [t for _, t in items]))
-            else:
-                rows = [simulate(t) for _, t in items]
-            for (k, _), row in zip(items, rows):
-                self._store(k, row)
-            self.runs_done += len(items)
+            for n, (k, row) in enumerate(self._simulated(todo), 1):
+                self._store(k, row)  # as each finishes: a stopped prediction keeps its finished runs
+                dt = time.perf_counter() - t0
+                log.info("model: run %d of %d done, %.0f s, about %.0f s left (%d cached)", n, len(todo), dt,
+                         dt / n * (len(todo) - n), len(tasks) - len(todo))
+            self.runs_done += len(todo)
             self.wall_s += time.perf_counter() - t0
-            log.info("model: %d runs in %.1f s (%d cached)", len(items), time.perf_counter() - t0,
-                     len(tasks) - len(items))
         return [self._cached(k) for k in keys]
+
+    def _simulated(self, todo: dict[str, dict]):
+        """(key, row) of each task of ``todo`` in the order they finish."""
+        if self.client is not None:
+            from distributed import as_completed as dask_completed
+
+            futures = {self.client.submit(simulate, t, pure=False): k for k, t in todo.items()}
+            for fut in dask_completed(futures):
+                yield futures[fut], fut.result()
+        elif self.workers > 1 and len(todo) > 1:
+            if self._pool is None:
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
+            futures = {self._pool.submit(simulate, t): k for k, t in todo.items()}
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        else:
+            for k, t in todo.items():
+                yield k, simulate(t)
 
     def predict(self, model: Model, conditions: list[dict], outputs=("velocity_m_s", "power_w")) -> Prediction:
         seeds = model.spec.seeds

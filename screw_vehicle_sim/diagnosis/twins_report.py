@@ -109,7 +109,8 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=4, help="DEM twin: trials a condition")
     ap.add_argument("--seeds", type=int, default=3, help="DEM twin: beds a prediction")
     args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
+    logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.getLogger("screw_vehicle_sim.diagnosis").setLevel(logging.INFO)  # the runs' progress
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
