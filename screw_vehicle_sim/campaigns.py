@@ -418,8 +418,11 @@ def _run_on_dask(spec, todo, root, client, scheduler, workers, bar, t0) -> int:
             client, cluster, threads = _local_cluster(workers)
             own = (client, cluster)
     try:
-        futures = [client.submit(execute_run, r, str(root.resolve()), threads, key=f"run-{r.key}", pure=False)
-                   for r in todo]
+        # longest first (simulated seconds, the cost's proxy): a long run started last would
+        # leave the other workers idle at the end
+        futures = [client.submit(execute_run, r, str(root.resolve()), threads, key=f"run-{r.key}", pure=False,
+                                 priority=r.duration_s)
+                   for r in sorted(todo, key=lambda r: -r.duration_s)]
         pending = len(futures)
         for fut in as_completed(futures):
             pending -= 1
@@ -477,6 +480,7 @@ def rows(spec: CampaignSpec) -> list[dict]:
         rec = finished(root, r)
         if rec is not None:
             out.append(rec["row"] | {"run_key": r.key, "seed": r.seed,
+                                     "code_revision": rec.get("code_revision") or "unrecorded",
                                      **{f"level_{k}": v for k, v in r.levels.items()}})
     return out
 
@@ -506,4 +510,12 @@ def write_report(spec: CampaignSpec) -> dict:
             groups.setdefault(name, []).append(r)
         for name, group in groups.items():
             write_outputs(group, out / name.replace("/", "_"), paper)
-    return write_outputs(found, out, paper)
+    summary = write_outputs(found, out, paper)
+    revisions = sorted({r["code_revision"] for r in found})
+    if len(revisions) > 1:  # a DEM run under other code is another realisation (``_execute``)
+        note = (f"The {len(found)} runs come from {len(revisions)} code revisions ({', '.join(revisions)}; "
+                "trials.csv has each run's): compare rows of one revision where differences are small.")
+        log.warning("campaign %s: %s", spec.name, note)
+        with open(out / "summary.md", "a") as fh:
+            fh.write(f"\n{note}\n")
+    return summary

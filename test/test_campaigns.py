@@ -103,6 +103,12 @@ def test_local_cluster_gives_the_same_table_as_one_by_one(tmp_path):
     t0 = time.perf_counter()
     assert campaigns.run_campaign(parallel, workers=2, progress=False)["done"] == 4
     assert time.perf_counter() - t0 < 10.0
+    # rows made by other code are another realisation of a DEM bed: the report says so
+    assert "code revisions" not in (campaigns.analysis_dir(parallel) / "summary.md").read_text()
+    row_file = next((tmp_path / "parallel" / "runs").glob("*/row.json"))
+    row_file.write_text(json.dumps(json.loads(row_file.read_text()) | {"code_revision": "0123abc"}))
+    campaigns.write_report(parallel)
+    assert "from 2 code revisions" in (campaigns.analysis_dir(parallel) / "summary.md").read_text()
 
 
 def _campaign_process(file, *extra):
