@@ -35,6 +35,7 @@ configuration has the same hash and is run once.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import itertools
 import json
@@ -91,8 +92,12 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        """Content hash of what defines the run (not of the code that runs it)."""
-        body = json.dumps({"run_config": self.run_config, "duration_s": self.duration_s, "rpm": self.rpm,
+        """Content hash of what defines the run (not of the code that runs it): its configuration
+        less the block of the terrain it does not run on (a DEM run's ``rft``), so a change of one
+        terrain's parameters leaves the other terrain's results cached."""
+        content = {k: v for k, v in self.run_config.items()
+                   if not (self.run_config.get("terrain") == "dem" and k in ("rft", "rft_file"))}
+        body = json.dumps({"run_config": content, "duration_s": self.duration_s, "rpm": self.rpm,
                            "node_params": self.node_params}, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(body.encode()).hexdigest()[:16]
 
@@ -195,7 +200,8 @@ def expand(spec: CampaignSpec) -> list[RunSpec]:
                                 {"mocap.seed": seed}))
     keys = [r.key for r in runs]
     if len(set(keys)) != len(keys):
-        raise ConfigError(f"campaign {spec.name}: two runs have the same configuration (repeated levels?)")
+        raise ConfigError(f"campaign {spec.name}: two runs have the same configuration "
+                          "(repeated levels, or a factor the runs do not read, e.g. rft.* on the DEM?)")
     return runs
 
 
@@ -231,6 +237,15 @@ def record_run(record_path: Path, config_path: Path, run: RunSpec) -> None:
         rclpy.try_shutdown(context=context)
 
 
+@functools.lru_cache(maxsize=1)
+def _loaded_revision() -> str:
+    """The git revision of the code this process runs: taken at its first run (a worker's
+    modules are loaded then), not at each run, since the checkout may be committed to meanwhile."""
+    from .runs import git_revision
+
+    return git_revision()
+
+
 def execute_run(run: RunSpec, root: str, numba_threads: int | None = None) -> dict:
     """Run one campaign run (module doc) and return its result record:
     ``{"key", "levels", "seed", "status": "done" | "failed", "row" | "error", "wall_s"}``.
@@ -254,12 +269,10 @@ def _execute(run: RunSpec, root: Path) -> dict:
     tmp = root / "runs" / f".{run.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
     tmp.mkdir(parents=True)
     t0 = time.perf_counter()
-    from .runs import git_revision
-
     # the key is the configuration's, not the code's: a DEM run under other code is another
     # realisation of a chaotic bed, so the row says which code made it
     record = {"key": run.key, "levels": run.levels, "seed": run.seed, "duration_s": run.duration_s,
-              "code_revision": git_revision()}
+              "code_revision": _loaded_revision()}
     try:
         from .analysis.pipeline import analyze_one
 
@@ -369,6 +382,7 @@ def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: s
     Returns ``status`` after the campaign."""
     runs = expand(spec)
     root = results_dir(spec)
+    _loaded_revision()  # now, for the runs of this process (serial)
     with _results_lock(root):
         return _run_locked(spec, runs, root, workers=workers, scheduler=scheduler, client=client, serial=serial,
                            progress=progress)

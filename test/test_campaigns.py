@@ -70,6 +70,9 @@ def test_expansion_hashes_resolved_configurations_and_validates_levels(tmp_path)
     renamed = campaigns.expand(_spec(tmp_path, factors={"rpm": [30], "rft_file": [str(tmp_path / "rft_x")]}, seeds=1))
     assert renamed[0].run_config["rft"]["drag_factor"] == 0.5 != same[0].run_config["rft"]["drag_factor"]
     assert renamed[0].run_config["rft"]["interval_s"] == same[0].run_config["rft"]["interval_s"] == 0.002
+    # a DEM run's key does not see the rft block it never reads: varying it is no campaign
+    with pytest.raises(ConfigError, match="a factor the runs do not read"):
+        campaigns.expand(_spec(tmp_path, base="run_coarse", factors={"rft.drag_factor": [0.5, 2.0]}, seeds=1))
     with pytest.raises(ConfigError, match="rpm"):
         campaigns.expand(_spec(tmp_path, factors={"rpm": [60, 999]}))
     with pytest.raises(ConfigError, match="same configuration"):
