@@ -36,7 +36,7 @@ from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, materials_from_file
 from .drive.chain import check_rpm
-from .errors import TimestepError
+from .errors import ConfigError, TimestepError
 from .terrain.rft import RftParams
 
 log = logging.getLogger(__name__)
@@ -123,6 +123,12 @@ class RunConfig(Params):
     def _bed_for_dem(self):
         if self.terrain == "dem" and self.bed is None:
             raise ValueError("bed: required when terrain is 'dem' (or set terrain: rft)")
+        if self.terrain == "rft" and self.rft.friction is None:
+            try:  # the medium's friction comes from the materials: a missing pair fails here, not mid-run
+                self.rft_medium()
+            except ConfigError as err:
+                raise ValueError(f"rft.grain_material {self.rft.grain_material!r} on craft.screw_material "
+                                 f"{self.craft.screw_material!r}: {err}") from None
         return self
 
     def rft_medium(self) -> RftParams:

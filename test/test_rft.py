@@ -190,6 +190,8 @@ def test_calibration_fit_recovers_known_coefficients_from_noisy_intrusion_record
 
 
 def test_the_rft_friction_is_the_materials_grain_screw_friction_unless_the_medium_sets_one():
+    from screw_vehicle_sim.errors import ConfigError
+
     cfg = load_run_config("run_rft")
     assert cfg.rft.friction is None and cfg.rft_medium().friction == MU
     glass_abs = {"interactions": [{"pair": ["abs", "glass"], "static_friction": 0.3}]}
@@ -197,6 +199,8 @@ def test_the_rft_friction_is_the_materials_grain_screw_friction_unless_the_mediu
     assert load_run_config("run_rft", {"rft": {"friction": 0.25}}).rft_medium().friction == 0.25
     with pytest.raises(ValueError, match="friction"):
         RftTerrain(cfg.rft, [], (0.0, 0.0, -G))
+    with pytest.raises(ConfigError, match="rft.grain_material 'sand'"):
+        load_run_config("run_rft", {"rft": {"grain_material": "sand"}})
 
 
 def test_bad_rft_configuration_names_the_field_and_range():
