@@ -166,7 +166,9 @@ def test_a_second_campaign_on_a_results_folder_in_use_is_refused_and_loses_nothi
 
 
 def test_a_run_that_raises_is_reported_and_the_others_finish(tmp_path):
-    spec = _spec(tmp_path, "failing", factors={"craft.screw_material": ["abs", "unobtainium"], "rpm": [60]},
+    # the body's material is looked up when the craft is built, in the run (the screws' is checked
+    # at load on RFT: the medium's friction comes from it)
+    spec = _spec(tmp_path, "failing", factors={"craft.body_material": ["abs", "unobtainium"], "rpm": [60]},
                  seeds=1)
     file = tmp_path / "failing.yaml"
     file.write_text(yaml.safe_dump(spec.model_dump()))
