@@ -1,0 +1,151 @@
+materials_file: materials
+materials:
+  materials:
+    glass:
+      youngs_modulus_pa: 70000000.0
+      poisson: 0.24
+      density_kg_m3: 2500.0
+    abs:
+      youngs_modulus_pa: 1800000000.0
+      poisson: 0.35
+      density_kg_m3: 1070.0
+  interactions:
+  - pair:
+    - glass
+    - glass
+    restitution: 0.97
+    static_friction: 0.16
+    rolling_friction: 2.5e-05
+  - pair:
+    - glass
+    - abs
+    restitution: 0.7
+    static_friction: 0.174
+    rolling_friction: 0.162
+terrain: dem
+bed:
+  length_m: 0.24
+  width_m: 0.2
+  depth_m: 0.07
+  n_particles: null
+  expected_packing: 0.6
+  wall_material: glass
+  seed: 12345
+  particles:
+    shape: sphere
+    aspect_ratio: 1.1
+    mean_diameter_m: 0.008
+    diameter_std_m: 0.0004
+    truncate_sigma: 3.0
+    material: glass
+  settle:
+    insertion_packing: 0.3
+    pour_restitution: 0.3
+    drag_time_s: 0.01
+    settle_speed_m_s: 0.002
+    relax_steps: 4000
+    max_time_s: 5.0
+  dem:
+    timestep_s: null
+    rayleigh_fraction: 0.15
+    skin_m: 0.0016
+    gravity_m_s2:
+    - 0.0
+    - 0.0
+    - -9.81
+    contact:
+      tangential_history: force
+      clamp_normal_force: false
+      rolling_torque_on_geometry: false
+    threads: null
+rft_file: null
+rft:
+  penetration_coefficient: 20.0
+  drag_factor: 1.0
+  friction: null
+  grain_material: glass
+  lateral_pressure_k: 0.5
+  bulk_density_kg_m3: 1500.0
+  surface_z_m: 0.0
+  grain_diameter_m: 0.002
+  regularization_fraction: 0.005
+  leading_ramp: 0.05
+  inertial_coefficient: 0.0
+  interval_s: 0.002
+  jacobian_every: 4
+  provenance: Li et al. 2013 generic shape, uncalibrated defaults
+craft:
+  screw: P6
+  body:
+    screw_spacing_m: 0.08
+    pontoon_length_m: 0.08
+    pontoon_width_m: 0.045
+    pontoon_height_m: 0.045
+    pontoon_centre_x_m: 0.0
+    pontoon_centre_z_m: 0.0505
+    electronics_length_m: 0.085
+    electronics_width_m: 0.075
+    electronics_height_m: 0.035
+  markers:
+    positions_m:
+    - - 0.04
+      - 0.0
+      - 0.118
+    - - -0.035
+      - 0.03
+      - 0.118
+    - - -0.025
+      - -0.03
+      - 0.118
+    min_distance_difference_m: 0.005
+  screw_material: abs
+  body_material: abs
+  chassis_mass_kg: 0.62
+  drive:
+    motor:
+      rated_v: 12.0
+      no_load_rpm: 200.0
+      no_load_current_a: 0.2
+      stall_torque_nm: 2.0593965
+      stall_current_a: 5.5
+      gear_ratio: 50.0
+      encoder_counts_per_motor_rev: 64
+      rotor_inertia_kg_m2: 3.0e-06
+    driver:
+      supply_v: 12.0
+      address: 128
+      motor: 1
+      source_resistance_ohm: 0.0
+      current_limit_a: null
+    firmware:
+      pid_rate_hz: 30
+      kp: 20
+      kd: 12
+      ki: 0
+      ko: 50
+      max_pwm: 255
+      auto_stop_s: 2.0
+      host_loop_rate_hz: 30.0
+    host_counts_per_rev: null
+run:
+  rpm: 90.0
+  duration_s: 2.5
+  gravity: earth
+  slope_deg: 0.0
+  motor_start_s: 0.0
+  command_period_s: 0.5
+  drop_gap_m: 0.0005
+  rear_clearance_m: 0.01
+  coupling_steps: 10
+  log_every_s: 10.0
+  steady:
+    window_s: 0.2
+    min_half_turns: 1.0
+    tolerance: 0.2
+    floor_m_s: 0.001
+    min_duration_s: 0.5
+  moving_window:
+    enabled: true
+    ahead_m: 0.04
+    slab_m: 0.04
+cache_dir: null
