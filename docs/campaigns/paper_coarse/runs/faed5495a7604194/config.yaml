@@ -62,7 +62,8 @@ rft_file: null
 rft:
   penetration_coefficient: 20.0
   drag_factor: 1.0
-  friction: 0.174
+  friction: null
+  grain_material: glass
   lateral_pressure_k: 0.5
   bulk_density_kg_m3: 1500.0
   surface_z_m: 0.0
