@@ -155,7 +155,7 @@ def test_fits_recover_known_slopes_r2_and_standard_errors():
     assert c["velocity_sem_m_s"] == pytest.approx(vs.std(ddof=1) / math.sqrt(3))
 
 
-def test_an_exactly_scaled_campaign_is_100_percent_of_the_scaling_laws():
+def test_an_exactly_scaled_campaign_is_100_percent_of_the_scaling_laws(tmp_path):
     k, c = 0.7e-3, 0.02  # V = k rpm, P = c rpm on Earth
     rows = [_row("P6", EARTH, r, k * r, c * r) for r in (30, 60, 90, 120)]
     for g, rpms in ((1.62, (12, 30, 45)), (0.27, (5, 12, 20))):
@@ -171,6 +171,10 @@ def test_an_exactly_scaled_campaign_is_100_percent_of_the_scaling_laws():
             assert s["power_percent"] == pytest.approx(100.0, rel=1e-9)
         else:
             assert math.isnan(s["power_percent"])
+    from screw_vehicle_sim.analysis.pipeline import load_paper_reference
+
+    write_outputs(rows, tmp_path, load_paper_reference())  # the figure with the paper's EDEM beside
+    assert (tmp_path / "gravity_scaling.png").stat().st_size > 0
 
 
 def test_outputs_are_written(tmp_path):

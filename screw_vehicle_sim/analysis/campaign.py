@@ -212,6 +212,13 @@ def plot_campaign(rows: list[dict], summary: dict, out: Path, paper: dict | None
         x = np.arange(len(gs))
         ax.bar(x - 0.2, [s["velocity_percent"] for s in gs], 0.4, label="velocity")
         ax.bar(x + 0.2, [s["power_percent"] for s in gs], 0.4, label="power")
+        ref = (paper or {}).get("gravity_scaling", {})
+        for offset, key, fill, name in ((-0.2, "velocity_percent_of_prediction", "k", "velocity"),
+                                        (0.2, "power_percent_of_prediction", "none", "power")):
+            pts = [(k + offset, ref[s["gravity"]][key][ref[s["gravity"]]["rpm"].index(s["rpm"])])
+                   for k, s in enumerate(gs) if s["rpm"] in ref.get(s["gravity"], {}).get("rpm", [])]
+            if pts:
+                ax.plot(*zip(*pts), "D", color="k", mfc=fill, ls="none", label=f"paper EDEM {name}")
         ax.axhline(100.0, color="k", lw=0.8)
         ax.set_xticks(x, labels, rotation=30, fontsize=8)
         ax.set_ylabel("% of scaling-law prediction")
