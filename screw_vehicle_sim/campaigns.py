@@ -35,7 +35,6 @@ configuration has the same hash and is run once.
 from __future__ import annotations
 
 import contextlib
-import functools
 import hashlib
 import itertools
 import json
@@ -237,15 +236,6 @@ def record_run(record_path: Path, config_path: Path, run: RunSpec) -> None:
         rclpy.try_shutdown(context=context)
 
 
-@functools.lru_cache(maxsize=1)
-def _loaded_revision() -> str:
-    """The git revision of the code this process runs: taken at its first run (a worker's
-    modules are loaded then), not at each run, since the checkout may be committed to meanwhile."""
-    from .runs import git_revision
-
-    return git_revision()
-
-
 def execute_run(run: RunSpec, root: str, numba_threads: int | None = None) -> dict:
     """Run one campaign run (module doc) and return its result record:
     ``{"key", "levels", "seed", "status": "done" | "failed", "row" | "error", "wall_s"}``.
@@ -269,10 +259,12 @@ def _execute(run: RunSpec, root: Path) -> dict:
     tmp = root / "runs" / f".{run.key}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
     tmp.mkdir(parents=True)
     t0 = time.perf_counter()
+    from .runs import git_revision
+
     # the key is the configuration's, not the code's: a DEM run under other code is another
     # realisation of a chaotic bed, so the row says which code made it
     record = {"key": run.key, "levels": run.levels, "seed": run.seed, "duration_s": run.duration_s,
-              "code_revision": _loaded_revision()}
+              "code_revision": git_revision()}
     try:
         from .analysis.pipeline import analyze_one
 
@@ -382,7 +374,9 @@ def run_campaign(spec: CampaignSpec, *, workers: int | None = None, scheduler: s
     Returns ``status`` after the campaign."""
     runs = expand(spec)
     root = results_dir(spec)
-    _loaded_revision()  # now, for the runs of this process (serial)
+    from .runs import git_revision
+
+    git_revision()  # now, for the runs of this process (serial)
     with _results_lock(root):
         return _run_locked(spec, runs, root, workers=workers, scheduler=scheduler, client=client, serial=serial,
                            progress=progress)

@@ -15,6 +15,7 @@
 """
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -236,7 +237,11 @@ def plot_run(result: RunResult, path) -> None:
 
 # --------------------------------------------------------------------------- provenance
 
+@functools.lru_cache(maxsize=1)
 def git_revision() -> str:
+    """The git revision of the code this process runs: taken once, at the first call (the
+    modules are loaded by then), since the checkout may be committed to while the process runs
+    (a campaign's workers recorded later commits for runs of older code)."""
     try:
         out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
                              capture_output=True, text=True, timeout=5)

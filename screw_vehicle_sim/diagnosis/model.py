@@ -167,16 +167,11 @@ def _base_config(base: str, overrides_json: str):
 def task_key(task: dict) -> str:
     """Content hash of a run's task and the code revision that runs it (a cached result of
     other code is not taken)."""
-    body = json.dumps({"task": task, "code": _code_revision()}, sort_keys=True, separators=(",", ":"),
-                      default=float)
-    return hashlib.sha256(body.encode()).hexdigest()[:20]
-
-
-@lru_cache(maxsize=1)
-def _code_revision() -> str:
     from ..runs import git_revision
 
-    return git_revision()
+    body = json.dumps({"task": task, "code": git_revision()}, sort_keys=True, separators=(",", ":"),
+                      default=float)
+    return hashlib.sha256(body.encode()).hexdigest()[:20]
 
 
 # --------------------------------------------------------------------------- one run, observed
