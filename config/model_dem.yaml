@@ -5,7 +5,7 @@
 # One seed: a run is one bed's realisation, as uncertain as one trial (the comparison counts
 # the measured trial scatter for it); more seeds average it down.
 base: run_dem_small
-duration_s: 1.2
+duration_s: 1.5
 scale_duration_with_gravity: true
 mocap: {}
 effects: {}

@@ -33,13 +33,19 @@ craft:
   screw: P6
 run:
   rpm: 90
-  duration_s: 1.2
+  duration_s: 1.5
   gravity: earth
+  # four grains clear of the rear wall: at the default 0.01 m (under one grain) the screws
+  # jam grains between wall and flights and the craft climbs the wall nose-up (60 of 136 3-s
+  # runs pitched beyond 1 rad); at 0.05 m all 12 baseline runs of 1.5 s at P6/P8 x 60/90 rpm
+  # reached a steady state, 2 of 12 with 0.2 kg more payload did not (one tipped: a heavier
+  # craft pitches more on these coarse grains)
+  rear_clearance_m: 0.05
   coupling_steps: 10
   log_every_s: 60.0
   steady:
     tolerance: 0.35           # 12 mm grains: the velocity swings +-25 % within a turn
-    min_duration_s: 0.4       # runs of 1 s: steady from about 0.4 s
+    min_duration_s: 0.4       # runs of 1.5 s: steady from 0.2-0.9 s
   moving_window:
     enabled: true
     ahead_m: 0.04

@@ -194,6 +194,13 @@ def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, dro
                           f"bed ({bed.box_hi[0] - bed.box_lo[0]:.3g} x {bed.box_hi[1] - bed.box_lo[1]:.3g} m) "
                           f"with run.rear_clearance_m = {rear_clearance_m}; make bed.length_m/width_m larger")
     p = bed.particles
+    grain_m = 2.0 * float(p.e_radius.max())
+    if rear_clearance_m < 2.0 * grain_m:
+        # the screws throw grains back against the rear wall, where fewer than two grains
+        # jam between wall and flights and lift the rear: the craft climbs the wall nose-up
+        # (run_dem_small at 0.01 m: 60 of 136 runs of 3 s pitched beyond 1 rad)
+        log.warning("run.rear_clearance_m = %.3g m is under two grain diameters (%.3g m): the craft may "
+                    "climb the rear wall", rear_clearance_m, 2.0 * grain_m)
     ex = np.empty((p.n_elements, 3))
     place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
     under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))

@@ -8,9 +8,9 @@ accepted, the fitted value and its 95 % interval, held-out error and chi2_red be
 after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
 
 ``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
-hidden payload at P6/P8 x 60/90 rpm, with ``--trials`` trials per condition and ``--seeds``
-beds per prediction; writes ``dem_twin.md`` and its report ``dem_payload/``. Some 150 runs of
-``--duration`` seconds (about 12 s of one core per simulated second each).
+hidden payload at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and ``--seeds``
+beds per prediction; writes ``dem_twin.md`` and its report ``dem_payload/``. Some 300 runs of
+``--duration`` seconds (about 12 s of one core a run of 1.5 s).
 """
 from __future__ import annotations
 
@@ -38,8 +38,8 @@ TWINS = [  # (label, hidden effects, the model under test has the user's plug-in
 PLUGIN = "test.effect_plugins:Bulldozing"
 
 
-DEM_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P6", "P8") for r in (60, 90)]
-DEM_HIDDEN = {"payload_mass": {"added_mass_kg": 0.4}}
+DEM_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P6", "P8") for r in (60, 75, 90)]
+DEM_HIDDEN = {"payload_mass": {"added_mass_kg": 0.25}}
 DEM_CANDIDATES = ["payload_mass", "tether_drag", "screw_friction", "gear_ratio_error"]
 HEADER = ["| twin | hidden (truth) | ranked first | accepted | fitted value (95 % interval) | held-out RMS z "
           "before -> after | chi2_red before -> after (truth's) | runs, wall |", "|---|---|---|---|---|---|---|---|"]
@@ -105,9 +105,9 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", help="folder caching the model's runs")
     ap.add_argument("--dem", action="store_true", help="the DEM twin instead of the RFT twins")
-    ap.add_argument("--duration", type=float, default=3.0, help="DEM twin: simulated seconds a run")
-    ap.add_argument("--trials", type=int, default=4, help="DEM twin: trials a condition")
-    ap.add_argument("--seeds", type=int, default=3, help="DEM twin: beds a prediction")
+    ap.add_argument("--duration", type=float, default=1.5, help="DEM twin: simulated seconds a run")
+    ap.add_argument("--trials", type=int, default=5, help="DEM twin: trials a condition")
+    ap.add_argument("--seeds", type=int, default=4, help="DEM twin: beds a prediction")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.getLogger("screw_vehicle_sim.diagnosis").setLevel(logging.INFO)  # the runs' progress
