@@ -37,14 +37,17 @@ run:
   gravity: earth
   # four grains clear of the rear wall: at the default 0.01 m (under one grain) the screws
   # jam grains between wall and flights and the craft climbs the wall nose-up (60 of 136 3-s
-  # runs pitched beyond 1 rad); at 0.05 m all 12 baseline runs of 1.5 s at P6/P8 x 60/90 rpm
-  # reached a steady state, 2 of 12 with 0.2 kg more payload did not (one tipped: a heavier
-  # craft pitches more on these coarse grains)
+  # runs pitched beyond 1 rad); at 0.05 m none of 12 baseline runs of 1.5 s at P6/P8 x 60/90
+  # rpm tipped. A heavier craft still does: with 0.25 kg more, 3 of 12 tipped and the rest
+  # dug in (docs/diagnosis.md)
   rear_clearance_m: 0.05
   coupling_steps: 10
   log_every_s: 60.0
   steady:
-    tolerance: 0.35           # 12 mm grains: the velocity swings +-25 % within a turn
+    # 12 mm grains: the markers' velocity swings by +-40 % over a fraction of a turn (the
+    # craft rocks on two-grain flights); at 0.35, 5 of 12 baseline marker tracks of 1.5 s
+    # (P6/P8 x 60/90 rpm, 3 beds) had no steady state, at 0.5 none
+    tolerance: 0.5
     min_duration_s: 0.4       # runs of 1.5 s: steady from 0.2-0.9 s
   moving_window:
     enabled: true

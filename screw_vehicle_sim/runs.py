@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, steady_state, travel_ratio
+from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, steady_state, tilt_rad, travel_ratio
 from .config import Params, load
 from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
@@ -332,7 +332,7 @@ def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: 
     slip, screw rpm, power, cost of transport, yaw rate): the one place they are computed,
     for a run just finished and for a saved one analysed again."""
     t = series["time_s"]
-    st = steady_state(t, series["position_m"][:, 0], rpm, params)
+    st = steady_state(t, series["position_m"][:, 0], rpm, params, tilt=tilt_rad(series["orientation"]))
     sel = (t >= st.start_s) if st.reached else np.zeros(t.shape, bool)
 
     def mean(a):
@@ -363,6 +363,7 @@ def _summarise(config, series, pitch, model, g, wall_s, info) -> RunResult:
         lateral_drift_m=float(x[-1, 1] - x[0, 1]),
         sinkage_m=float(x[0, 2] - x[-1, 2]),
         pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
+        max_tilt_rad=float(tilt_rad(series["orientation"]).max()),
         wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
         n_particles_max=int(series["n_particles"].max()), window_shifts=info.get("window_shifts", 0),
         failure=info.get("failure", ""),

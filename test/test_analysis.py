@@ -212,6 +212,37 @@ def test_a_short_recording_reports_no_steady_window(bed_recording, tmp_path):
     assert not row["steady_reached"] and "window" in row["steady_note"] and math.isnan(row["velocity_m_s"])
 
 
+def _markers_of(t, x, pitch):
+    """Marker frames of a craft at forward position x(t), pitched nose-up by pitch(t) about its
+    rear end (0.06 m behind the markers' centroid, as a craft rearing over its dug-in rear)."""
+    template = np.array([(0.040, 0.000, 0.068), (-0.035, 0.030, 0.068), (-0.025, -0.030, 0.068)])
+    rear = np.array([-0.06, 0.0, 0.0])
+    rot = Rotation.from_euler("y", -pitch[:, None])  # nose-up is a negative rotation about y (REP-103: y left)
+    return np.stack([rot.apply(template[k] - rear) + rear + np.column_stack([x, 0 * x, 0 * x])
+                     for k in range(3)], axis=1)
+
+
+def test_a_trial_in_which_the_craft_tips_over_is_flagged_not_measured():
+    from screw_vehicle_sim.analysis.recording import Recording, Series
+    from screw_vehicle_sim.analysis.trial import TrialConditions
+
+    t = np.arange(0.0, 3.0, 1 / 120)
+    x = 0.05 * t
+    cond = TrialConditions("P6", 0.06, EARTH, 3200.0, 60.0)
+    rows = {}
+    for label, pitch in (("tilted", np.full_like(t, 0.3)), ("tipping", np.where(t < 2.0, 0.3, 0.3 + 1.5 * (t - 2.0)))):
+        rec = Recording(path=f"<{label}>", markers=Series(t, _markers_of(t, x, pitch)), pose=None, encoders=None,
+                        rpm_command=None, ground_truth=None, screw_power=None)
+        rows[label] = analyze_trial(rec, cond, SteadyParams())
+    # a craft that drives tilted at a constant 0.3 rad is measured (its markers keep their pace)
+    assert rows["tilted"]["steady_reached"] and rows["tilted"]["velocity_m_s"] == pytest.approx(0.05, rel=1e-3)
+    # (the tilt is from the first frame's attitude, the template's: a constant tilt reads as 0)
+    assert rows["tilted"]["max_tilt_rad"] == pytest.approx(0.0, abs=1e-9)
+    tip = rows["tipping"]
+    assert not tip["steady_reached"] and math.isnan(tip["velocity_m_s"]) and "tipped" in tip["steady_note"]
+    assert tip["max_tilt_rad"] == pytest.approx(1.5 * (t[-1] - 2.0), abs=1e-6)
+
+
 def test_a_truncated_recording_warns_and_gives_the_readable_part(bed_recording, tmp_path, caplog):
     data = bed_recording.read_bytes()
     cut = tmp_path / "cut.mcap"

@@ -4,7 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.analysis.steady import SteadyParams, steady_state, travel_ratio, window_length_s
+from scipy.spatial.transform import Rotation
+
+from screw_vehicle_sim.analysis.steady import SteadyParams, steady_state, tilt_rad, travel_ratio, window_length_s
 
 V = 0.04  # m/s
 TAU = 0.3  # s, spin-up time constant
@@ -65,3 +67,23 @@ def test_travel_ratio_is_velocity_over_pitch_times_turns_per_second():
 def test_bad_series_is_refused():
     with pytest.raises(ValueError, match="increase"):
         steady_state(np.array([0.0, 1.0, 1.0, 2.0]), np.zeros(4), 60.0)
+
+
+def test_tilt_is_the_angle_of_the_up_axis_from_its_start_whatever_the_heading():
+    # heading 0.4 rad throughout; pitched by 0.3 rad, then rolled by 0.5 rad as well
+    rot = Rotation.from_euler("ZYX", [[0.4, 0.0, 0.0], [0.4, 0.3, 0.0], [0.4, 0.3, 0.5]])
+    tilt = tilt_rad(rot.as_quat()[:, [3, 0, 1, 2]])
+    assert tilt == pytest.approx([0.0, 0.3, math.acos(math.cos(0.3) * math.cos(0.5))], abs=1e-12)
+
+
+def test_a_craft_that_tips_has_no_steady_state_whatever_its_velocity_does():
+    t = np.arange(0.0, 3.0, 2e-4)
+    x = _spin_up(t)
+    level = np.full_like(t, 0.3)  # a tilt the craft drives with: within the bound
+    assert steady_state(t, x, 60.0, tilt=level).reached
+    rearing = np.where(t < 2.0, 0.3, 0.3 + 2.0 * (t - 2.0))  # rears up from 2 s
+    st = steady_state(t, x, 60.0, tilt=rearing)
+    assert not st.reached and math.isnan(st.velocity_m_s)
+    t_tip = 2.0 + (SteadyParams().max_tilt_rad - 0.3) / 2.0
+    assert "tipped" in st.reason and f"at {t_tip:.3g} s" in st.reason and "steady.max_tilt_rad" in st.reason
+    assert steady_state(t, x, 60.0, SteadyParams(max_tilt_rad=2.5), tilt=rearing).reached  # a bound it stays within

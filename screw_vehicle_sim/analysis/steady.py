@@ -18,6 +18,10 @@ simulations ran 2.5-3 s, "enough to reach steady velocity", and used the settled
   steady part then lasts at least ``min_duration_s`` + W/2; the last windows agree with the
   reference trivially, being almost the same window); otherwise the run has not reached
   steady state: ``reached`` is false and the velocity is NaN, never a transient value.
+* Tipping: given the craft's attitude, a run in which it tilts more than ``max_tilt_rad``
+  from upright (nose up or down, or rolled) has no steady state, whatever its velocity does
+  meanwhile: a craft climbing a wall or rearing over its dug-in rear is not the driving the
+  trial measures (seen on coarse-grained beds, where it reared past 1 rad within a second).
 """
 from __future__ import annotations
 
@@ -36,6 +40,9 @@ class SteadyParams(Params):
     tolerance: float = Field(default=0.10, gt=0.0, lt=1.0)  # relative band around the reference
     floor_m_s: float = Field(default=1.0e-3, ge=0.0)  # absolute band for a craft nearly at rest
     min_duration_s: float = Field(default=0.5, gt=0.0)
+    # beyond this tilt from upright the craft has tipped (module doc); the paper's craft
+    # "tilts back" a little, coarse-bed runs that still drove tilted up to 0.5 rad
+    max_tilt_rad: float = Field(default=0.7, gt=0.0, le=math.pi)
 
 
 @dataclass(frozen=True)
@@ -78,8 +85,19 @@ def local_velocity(t, s, window_s: float) -> tuple[np.ndarray, np.ndarray]:
     return t[lo], slope
 
 
-def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> SteadyState:
-    """Steady part of the displacement series ``s(t)`` [m] of a run at ``rpm`` (module doc)."""
+def tilt_rad(orientation_wxyz) -> np.ndarray:
+    """Tilt of the craft from its start attitude [rad]: the angle between its up axis at each
+    of the orientations (n, 4) (w, x, y, z) and at the first. The craft is released level, so
+    this is the tilt from upright, in whatever frame a mocap asset's orientation is given."""
+    q = np.asarray(orientation_wxyz, float).reshape(-1, 4)
+    w, x, y, z = (q / np.linalg.norm(q, axis=1, keepdims=True)).T
+    up = np.column_stack([2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)])  # R e_z
+    return np.arccos(np.clip(up @ up[0], -1.0, 1.0))
+
+
+def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams(), tilt=None) -> SteadyState:
+    """Steady part of the displacement series ``s(t)`` [m] of a run at ``rpm`` (module doc);
+    ``tilt``: the craft's tilt at the same times [rad] (``tilt_rad``), if known."""
     t = np.asarray(t, float)
     s = np.asarray(s, float)
     if t.ndim != 1 or t.shape != s.shape or t.shape[0] < 3:
@@ -88,6 +106,15 @@ def steady_state(t, s, rpm: float, params: SteadyParams = SteadyParams()) -> Ste
         raise ValueError("steady_state: times must increase strictly")
     w = window_length_s(params, rpm)
     nan = float("nan")
+    if tilt is not None:
+        tilt = np.asarray(tilt, float)
+        over = np.nonzero(tilt > params.max_tilt_rad)[0]
+        if over.shape[0]:
+            i = int(over[0])
+            return SteadyState(False, nan, float(t[-1]), nan, w, nan,
+                               f"the craft tipped: tilted {math.degrees(tilt[i]):.0f} deg at {t[i]:.3g} s, "
+                               f"beyond steady.max_tilt_rad = {params.max_tilt_rad:g} rad "
+                               f"(most {math.degrees(np.nanmax(tilt)):.0f} deg)")
     starts, v = local_velocity(t, s, w)
     if starts.shape[0] == 0:
         return SteadyState(False, nan, float(t[-1]), nan, w, nan,

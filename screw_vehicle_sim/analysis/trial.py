@@ -30,7 +30,7 @@ from ..craft.geometry import screw_preset
 from ..dem.params import GRAVITY_PRESETS_M_S2
 from ..drive.motor import GearmotorParams
 from .recording import Recording, RecordingError
-from .steady import SteadyParams, steady_state
+from .steady import SteadyParams, steady_state, tilt_rad
 from .trajectory import rigid_track
 
 
@@ -73,11 +73,12 @@ def conditions_from_recording(rec: Recording, screw: str | None = None, pitch_m:
 
 
 def _trajectory(rec: Recording):
+    """(source, times, tracked point, orientations (w, x, y, z), bridged frames)."""
     if rec.markers is not None and len(rec.markers) >= 2:
         track = rigid_track(rec.markers.t_s, rec.markers.values[:, :3])
-        return "markers", track.t_s, track.pivot_m, int(track.bridged.sum())
+        return "markers", track.t_s, track.pivot_m, track.orientation, int(track.bridged.sum())
     if rec.pose is not None and len(rec.pose) >= 2:
-        return "pose", rec.pose.t_s, rec.pose.values[:, :3], 0
+        return "pose", rec.pose.t_s, rec.pose.values[:, :3], rec.pose.values[:, 3:7], 0
     raise RecordingError(f"{rec.path}: no marker or rigid-body pose samples (topics in the file: "
                          f"{', '.join(sorted(rec.topics)) or 'none'}); check the topic mapping")
 
@@ -123,7 +124,8 @@ def _slope(t, y, lo, hi) -> float:
 
 def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = SteadyParams()) -> dict:
     """The trial's row of the campaign table (module doc)."""
-    source, t, p, bridged = _trajectory(rec)
+    source, t, p, attitude, bridged = _trajectory(rec)
+    tilt = tilt_rad(attitude)
     d = p[-1, :2] - p[0, :2]
     if np.linalg.norm(d) < 1e-9:
         raise RecordingError(f"{rec.path}: the craft did not move; no direction of travel")
@@ -140,12 +142,12 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
                                / (enc.t_s[-1] - enc.t_s[0]) * 60.0)
     if not math.isfinite(rpm_for_window):
         raise RecordingError(f"{rec.path}: no rpm set-point and no encoder ticks; give rpm_setpoint")
-    st = steady_state(t, along, rpm_for_window, params)
+    st = steady_state(t, along, rpm_for_window, params, tilt=tilt)
     row = dict(file=str(rec.path), screw=cond.screw, pitch_m=cond.pitch_m, gravity_m_s2=cond.gravity_m_s2,
                rpm_setpoint=rpm_nominal, trajectory_source=source, frames=len(t), bridged_frames=bridged,
                duration_s=float(t[-1] - t[0]), steady_reached=st.reached, steady_start_s=st.start_s,
                steady_end_s=st.end_s, steady_window_s=st.window_s, steady_note=st.reason,
-               velocity_m_s=st.velocity_m_s, velocity_sem_m_s=st.velocity_sem_m_s,
+               velocity_m_s=st.velocity_m_s, velocity_sem_m_s=st.velocity_sem_m_s, max_tilt_rad=float(tilt.max()),
                truncated=rec.truncated, warnings=len(rec.warnings))
     lo, hi = (st.start_s, st.end_s) if st.reached else (math.nan, math.nan)
     sel = (t >= lo) & (t <= hi)
@@ -185,7 +187,7 @@ def velocity_trace(rec: Recording, rpm: float, params: SteadyParams = SteadyPara
     ``step_s`` at the windows' centres. Returns (times [s], velocities [m/s])."""
     from .steady import local_velocity, window_length_s
 
-    _, t, p, _ = _trajectory(rec)
+    _, t, p, _, _ = _trajectory(rec)
     d = p[-1, :2] - p[0, :2]
     u = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-9 else np.array([1.0, 0.0])
     w = window_length_s(params, rpm)

@@ -8,8 +8,9 @@ accepted, the fitted value and its 95 % interval, held-out error and chi2_red be
 after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
 
 ``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
-hidden payload at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and ``--seeds``
-beds per prediction; writes ``dem_twin.md`` and its report ``dem_payload/``. Some 300 runs of
+hidden gear-ratio error at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and
+``--seeds`` beds per prediction; writes ``dem_twin.md`` and its report
+``dem_gear_ratio_error/``. Some 300 runs of
 ``--duration`` seconds (about 12 s of one core a run of 1.5 s).
 """
 from __future__ import annotations
@@ -39,7 +40,7 @@ PLUGIN = "test.effect_plugins:Bulldozing"
 
 
 DEM_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P6", "P8") for r in (60, 75, 90)]
-DEM_HIDDEN = {"payload_mass": {"added_mass_kg": 0.25}}
+DEM_HIDDEN = {"gear_ratio_error": {"ratio_scale": 1.15}}
 DEM_CANDIDATES = ["payload_mass", "tether_drag", "screw_friction", "gear_ratio_error"]
 HEADER = ["| twin | hidden (truth) | ranked first | accepted | fitted value (95 % interval) | held-out RMS z "
           "before -> after | chi2_red before -> after (truth's) | runs, wall |", "|---|---|---|---|---|---|---|---|"]
@@ -92,8 +93,9 @@ def dem_twin(out: Path, predictor: Predictor, duration_s: float, trials: int, se
     meas = twin_measurements(truth, DEM_CONDITIONS, predictor, trials=trials, seed=1)
     steps = improve(model, meas, predictor, max_effects=1, candidates=DEM_CANDIDATES, top=1, final_diagnosis=False)
     floor = compare(truth, meas, predictor).chi2_red
-    write_report(steps, out / "dem_payload", spec, title="Twin on the DEM: hidden payload")
-    label = f"payload, DEM ({duration_s:g} s runs, {trials} trials, {seeds} beds a prediction)"
+    hidden = next(iter(DEM_HIDDEN))
+    write_report(steps, out / f"dem_{hidden}", spec, title=f"Twin on the DEM: hidden {hidden}")
+    label = f"{hidden}, DEM ({duration_s:g} s runs, {trials} trials, {seeds} beds a prediction)"
     rows = HEADER + [twin_row(label, DEM_HIDDEN, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0)]
     print(rows[-1], flush=True)
     return rows
