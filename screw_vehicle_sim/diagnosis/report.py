@@ -167,12 +167,17 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
         if d is None:
             continue
         lines += [f"## Round {k + 1}: {st.comparison.model.label()}", "", f"Verdict: **{d.verdict}**.", "",
-                  "| rank | effect | acts on | screening delta chi2 | fitted delta chi2 | fitted value (+- 1 s.e.) |",
+                  "| rank | effect | acts on | screening delta chi2 | fitted delta chi2 | fitted value "
+                  "(+- 1 s.e. where the Jacobian was taken at it) |",
                   "|---|---|---|---|---|---|"]
         for r, c in enumerate(d.candidates, 1):
             val = ""
             if c.fit is not None:
-                val = "; ".join(f"{pn} = {c.fit.effects[n][pn]:.4g} +- {c.fit.stderr[n][pn]:.2g}" for n, pn in c.fit.names)
+                # a standard error only from a Jacobian taken afresh at the value (``refine``): a
+                # ranking fit's secant (Broyden) Jacobian gave errors 20x too small on the DEM
+                val = "; ".join(f"{pn} = {c.fit.effects[n][pn]:.4g}" +
+                                (f" +- {c.fit.stderr[n][pn]:.2g}" if c.fit.jacobian_final else "")
+                                for n, pn in c.fit.names)
             lines.append(f"| {r} | {c.name}{'' if c.seen else ' (unseen)'} | {c.acts_on} | "
                          f"{c.screening_delta_chi2:.1f} | {'' if c.fit is None else f'{c.delta_chi2:.1f}'} | {val} |")
         lines.append("")

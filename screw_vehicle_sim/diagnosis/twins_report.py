@@ -10,8 +10,8 @@ after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
 ``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
 hidden gear-ratio error at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and
 ``--seeds`` beds per prediction; writes ``dem_twin.md`` and its report
-``dem_gear_ratio_error/``. Some 300 runs of
-``--duration`` seconds (about 12 s of one core a run of 1.5 s).
+``dem_gear_ratio_error/``. Some 300 runs of ``--duration`` seconds (about 12 s of one core a
+run of 1.5 s).
 """
 from __future__ import annotations
 
@@ -91,7 +91,7 @@ def dem_twin(out: Path, predictor: Predictor, duration_s: float, trials: int, se
     t0, runs0 = time.perf_counter(), predictor.runs_done
     truth = model.with_effects(DEM_HIDDEN)
     meas = twin_measurements(truth, DEM_CONDITIONS, predictor, trials=trials, seed=1)
-    steps = improve(model, meas, predictor, max_effects=1, candidates=DEM_CANDIDATES, top=1, final_diagnosis=False)
+    steps = improve(model, meas, predictor, max_effects=1, candidates=DEM_CANDIDATES, top=2, final_diagnosis=False)
     floor = compare(truth, meas, predictor).chi2_red
     hidden = next(iter(DEM_HIDDEN))
     write_report(steps, out / f"dem_{hidden}", spec, title=f"Twin on the DEM: hidden {hidden}")

@@ -1,6 +1,6 @@
 base: run_dem_small
 overrides: {}
-duration_s: 1.2
+duration_s: 1.5
 scale_duration_with_gravity: true
 mocap:
   rate_hz: 120.0
@@ -11,7 +11,7 @@ mocap:
   stamp: receive
   seed: 0
 effects:
-  payload_mass:
-    added_mass_kg: 0.34034826705423354
+  gear_ratio_error:
+    ratio_scale: 1.1251262326160796
 plugins: []
-seeds: 3
+seeds: 4
