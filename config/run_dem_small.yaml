@@ -1,6 +1,6 @@
 # The smallest DEM craft run that still drives: for the DEM twin experiment of the
-# model-versus-measurement workflow (test/test_diagnosis.py, config/model_dem.yaml), where a
-# diagnosis takes some thirty runs. Not a reproduction of the paper: 12 mm soft glass spheres
+# model-versus-measurement workflow (config/model_dem.yaml, docs/diagnosis.md), where a
+# diagnosis takes some 500 runs. Not a reproduction of the paper: 12 mm soft glass spheres
 # (below: the step, 2.5e-4 s, is 15x run_coarse's), a bed just wider than the craft (0.13 m) and
 # about two grains deeper than it sinks (40 mm), moving window: about 1800 grains, some 12 s of
 # one core per simulated second. P6's flights leave 27 mm between them (two grains), P8's 37 mm;
