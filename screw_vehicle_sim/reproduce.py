@@ -118,7 +118,7 @@ def load_summaries(out: Path, sub: str = "runs") -> list[dict]:
 
 def _steady_fields(npz: Path, row: dict, doc: dict) -> dict:
     with np.load(npz) as z:
-        series = {k: z[k] for k in ("time_s", "position_m", "screw_power_w", "screw_rpm", "yaw_rad")}
+        series = {k: z[k] for k in ("time_s", "position_m", "orientation", "screw_power_w", "screw_rpm", "yaw_rad")}
     pitch = row["no_slip_velocity_m_s"] * 60.0 / abs(row["rpm"]) if row["rpm"] else 0.0
     return steady_figures(series, row["rpm"], pitch, doc["info"]["craft_mass_kg"], row["gravity_m_s2"],
                           SteadyParams(**doc["config"]["run"]["steady"]))[1]

@@ -329,10 +329,11 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
 def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: float,
                    params: SteadyParams) -> tuple[SteadyState, dict]:
     """Steady state of a run's series and the figures taken over it (velocity, travel ratio,
-    slip, screw rpm, power, cost of transport, yaw rate): the one place they are computed,
+    slip, screw rpm, power, cost of transport, yaw rate, largest tilt): the one place they are computed,
     for a run just finished and for a saved one analysed again."""
     t = series["time_s"]
-    st = steady_state(t, series["position_m"][:, 0], rpm, params, tilt=tilt_rad(series["orientation"]))
+    tilt = tilt_rad(series["orientation"])
+    st = steady_state(t, series["position_m"][:, 0], rpm, params, tilt=tilt)
     sel = (t >= st.start_s) if st.reached else np.zeros(t.shape, bool)
 
     def mean(a):
@@ -343,7 +344,7 @@ def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: 
     power = mean(series["screw_power_w"].sum(axis=1))
     return st, dict(
         steady_reached=st.reached, steady_start_s=st.start_s, steady_end_s=st.end_s,
-        steady_window_s=st.window_s, steady_note=st.reason,
+        steady_window_s=st.window_s, steady_note=st.reason, max_tilt_rad=float(tilt.max()),
         steady_velocity_m_s=v, steady_velocity_sem_m_s=st.velocity_sem_m_s,
         no_slip_velocity_m_s=no_slip_velocity_m_s(pitch_m, rpm), travel_ratio=ratio, slip=1.0 - ratio,
         steady_screw_rpm=[mean(series["screw_rpm"][:, 0]), mean(series["screw_rpm"][:, 1])],
@@ -363,7 +364,6 @@ def _summarise(config, series, pitch, model, g, wall_s, info) -> RunResult:
         lateral_drift_m=float(x[-1, 1] - x[0, 1]),
         sinkage_m=float(x[0, 2] - x[-1, 2]),
         pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
-        max_tilt_rad=float(tilt_rad(series["orientation"]).max()),
         wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
         n_particles_max=int(series["n_particles"].max()), window_shifts=info.get("window_shifts", 0),
         failure=info.get("failure", ""),

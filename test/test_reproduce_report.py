@@ -5,6 +5,7 @@ import math
 import pytest
 
 from screw_vehicle_sim.analysis.scaling import fit_line, predicted_power_w, predicted_velocity
+from screw_vehicle_sim.analysis.steady import SteadyParams
 from screw_vehicle_sim.reproduce import report
 
 SLOPE = 0.6e-3  # m/s per rpm: the Earth craft of these synthetic runs
@@ -45,3 +46,17 @@ def test_scaling_predictions():
     assert predicted_velocity(f, 30.0, q) == pytest.approx(0.5 * 36.0)
     assert predicted_power_w([30, 60, 90], [1.0, 2.0, 3.0], 30.0, q) == pytest.approx(2.0 / 8)
     assert math.isnan(predicted_power_w([30, 60, 90], [1.0, 2.0, 3.0], 60.0, q))  # Earth 120 rpm: not run
+
+
+def test_a_saved_run_analysed_again_gives_its_summarys_steady_figures(tmp_path):
+    """``load_summaries`` re-analyses a saved run's series with today's code: on an unchanged
+    code and configuration that is the run's own summary (tilt check included)."""
+    from screw_vehicle_sim.reproduce import load_summaries
+    from screw_vehicle_sim.runs import load_run_config, run
+
+    result = run(load_run_config("run_rft", {"run": {"rpm": 60.0, "duration_s": 1.5}}), progress=False)
+    result.save(tmp_path / "runs" / "p6_60")
+    (row,) = load_summaries(tmp_path)
+    for key in ("steady_reached", "steady_velocity_m_s", "steady_power_w", "travel_ratio", "max_tilt_rad"):
+        assert row[key] == pytest.approx(result.summary[key], rel=1e-12), key
+    assert row["steady_reached"] and 0.0 <= row["max_tilt_rad"] < SteadyParams().max_tilt_rad
