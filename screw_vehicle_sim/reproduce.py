@@ -1,8 +1,8 @@
 """The paper's reproduction: the Earth rpm sweeps and the low-gravity runs, then the report.
 
     python -m screw_vehicle_sim.reproduce run [--config run_coarse] [--out DIR] [CASE ...]
-    python -m screw_vehicle_sim.reproduce width [--case P6:60:earth] [--widths 0.16 0.20 0.26]
-    python -m screw_vehicle_sim.reproduce coupling [--case P6:60:earth] [--divisors 1 2]
+    python -m screw_vehicle_sim.reproduce width [--case P6:60:earth] [--widths 0.16 0.20 0.26] [--seeds N]
+    python -m screw_vehicle_sim.reproduce coupling [--case P6:60:earth] [--divisors 1 2] [--seeds N]
     python -m screw_vehicle_sim.reproduce report [--out DIR]
 
 A CASE is SCREW:RPM:GRAVITY (e.g. P6:60:earth, P6:30:moon); without cases, all of
@@ -71,36 +71,70 @@ def run_cases(config_name: str, cases: list[str], out: Path) -> None:
         print(format_summary(result.summary), flush=True)
 
 
-def run_width_check(config_name: str, case: str, widths: list[float], out: Path) -> None:
-    """The paper's bed-size check: the same run on beds of several widths (a bed is wide
-    enough once the velocity stops changing with width)."""
+def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, out: Path, workers: int,
+              duration_s: float | None = None) -> None:
+    """The runs of a check: ``case`` at each named set of dotted-field ``levels`` on ``seeds``
+    beds (the configuration's bed seed + 0, 1, ...), each saved to ``out/<case>_<name>_s<seed>``
+    and skipped when there already (an interrupted check resumes: a folder is one study, so a
+    study at another ``duration_s`` than the configuration's needs its own); ``workers``
+    processes."""
+    from .campaigns import config_at, scaled_duration_s
+
     base = load_run_config(config_name)
     screw, rpm, gravity = parse_case(case)
-    for w in widths:
-        target = out / "width" / f"{screw}_{rpm:g}rpm_{gravity}_w{1e3 * w:.0f}mm"
-        if (target / "run.json").is_file():
-            continue
-        data = base.with_overrides(screw=screw, rpm=rpm, gravity=gravity).model_dump()
-        data["bed"]["width_m"] = w
-        result = run(type(base).model_validate(data))
-        result.save(target)
-        print(format_summary(result.summary), flush=True)
+    jobs = []
+    for seed in range(seeds):  # bed by bed: a check stopped early leaves whole pairs
+        for name, fields in levels.items():
+            target = out / f"{screw}_{rpm:g}rpm_{gravity}_{name}_s{seed}"
+            if (target / "run.json").is_file():
+                continue
+            cfg = config_at(base, {"screw": screw, "rpm": rpm, "gravity": gravity} | fields, seed)
+            cfg = cfg.with_overrides(duration_s=scaled_duration_s(duration_s or base.run.duration_s,
+                                                                  cfg.run.gravity_m_s2))
+            jobs.append((cfg.model_dump(mode="json"), str(target)))
+    log.info("%s: %d runs to do (%d done already)", out, len(jobs), len(levels) * seeds - len(jobs))
+    if workers > 1 and len(jobs) > 1:
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from multiprocessing import get_context
+
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            for fut in as_completed([pool.submit(_run_saved, *job, True) for job in jobs]):
+                print(fut.result(), flush=True)
+    else:
+        for job in jobs:
+            print(_run_saved(*job), flush=True)
 
 
-def run_coupling_study(config_name: str, case: str, divisors: list[int], out: Path) -> None:
-    """The same run at coupling intervals coupling_steps / k for each k: the steady velocity
-    must not move with the interval beyond the runs' own scatter."""
-    base = load_run_config(config_name)
-    screw, rpm, gravity = parse_case(case)
-    for k in divisors:
-        steps = max(1, base.run.coupling_steps // k)
-        target = out / "coupling" / f"{screw}_{rpm:g}rpm_{gravity}_c{steps}"
-        if not (target / "run.json").is_file():
-            run(base.with_overrides(screw=screw, rpm=rpm, gravity=gravity, coupling_steps=steps)).save(target)
-        s = json.loads((target / "run.json").read_text())
-        print(f"coupling_steps={steps} interval_s={s['info']['coupling_interval_s']:.4g} "
-              f"V_mm_s={1e3 * s['summary']['steady_velocity_m_s']:.2f} "
-              f"sem_mm_s={1e3 * s['summary']['steady_velocity_sem_m_s']:.2f}", flush=True)
+def _run_saved(config: dict, target: str, single_thread: bool = False) -> str:
+    """Run ``config`` and save it to ``target``; its summary line. ``single_thread``: in one of
+    several worker processes (numba threads on shared cores stall on their barriers)."""
+    from .runs import RunConfig
+
+    if single_thread:
+        import numba
+
+        numba.set_num_threads(1)
+    result = run(RunConfig.model_validate(config))
+    result.save(Path(target))
+    return f"{Path(target).name}: {format_summary(result.summary)}"
+
+
+def run_width_check(config_name: str, case: str, widths: list[float], out: Path, seeds: int = 1,
+                    workers: int = 1, duration_s: float | None = None) -> None:
+    """The paper's bed-size check: the same run on beds of several widths, each on ``seeds``
+    beds (a bed is wide enough once the velocity stops changing with width beyond the beds'
+    scatter: ``report``)."""
+    _ensemble(config_name, case, {f"w{1e3 * w:.0f}mm": {"bed.width_m": w} for w in widths}, seeds,
+              out / "width", workers, duration_s)
+
+
+def run_coupling_study(config_name: str, case: str, divisors: list[int], out: Path, seeds: int = 1,
+                       workers: int = 1, duration_s: float | None = None) -> None:
+    """The same run at coupling intervals coupling_steps / k for each k, each on ``seeds`` beds:
+    the steady velocity must not move with the interval beyond 2 % (``report``)."""
+    steps = load_run_config(config_name).run.coupling_steps
+    _ensemble(config_name, case, {f"c{max(1, steps // k)}": {"run.coupling_steps": max(1, steps // k)}
+                                  for k in divisors}, seeds, out / "coupling", workers, duration_s)
 
 
 def load_summaries(out: Path, sub: str = "runs") -> list[dict]:
@@ -109,7 +143,8 @@ def load_summaries(out: Path, sub: str = "runs") -> list[dict]:
     rows = []
     for f in sorted((out / sub).glob("*/run.json")):
         doc = json.loads(f.read_text())
-        row = doc["summary"] | {"config_bed": doc["config"]["bed"], "dir": f.parent.name}
+        row = doc["summary"] | {"config_bed": doc["config"]["bed"], "config_run": doc["config"].get("run", {}),
+                                "dir": f.parent.name}
         if (f.parent / "run.npz").is_file():  # the series are here: analyse them with today's code
             row |= _steady_fields(f.parent / "run.npz", row, doc)
         rows.append(row)
@@ -124,6 +159,71 @@ def _steady_fields(npz: Path, row: dict, doc: dict) -> dict:
                           SteadyParams(**doc["config"]["run"]["steady"]))[1]
 
 
+CHECKS = {  # sub-folder: (title, the level of a run, its label, unit scale, the reference level)
+    "width": ("Bed-width check (wall effects): steady velocity against the widest bed",
+              lambda r: r["config_bed"]["width_m"], "bed width [mm]", 1e3, max),
+    # in DEM steps: the step, a fraction of the smallest grain's Rayleigh time, differs by bed
+    "coupling": ("Coupling interval: steady velocity against the configuration's interval",
+                 lambda r: r["config_run"]["coupling_steps"], "coupling interval [DEM steps]", 1, max),
+}
+CHECK_TOLERANCE = 0.02  # the issue's bound: halving the interval moves the velocity by under 2 %
+
+
+def check_sections(out: Path, plt) -> list[str]:
+    """The report's sections of the width and coupling checks (``out/width``, ``out/coupling``):
+    per case and level the runs' mean steady velocity, and each level's difference from the
+    reference (``analysis.campaign.level_effects``: paired over the shared beds), with a plot."""
+    from .analysis.campaign import level_effects
+
+    text: list[str] = []
+    panels = []
+    for sub, (title, level_of, label, scale, pick) in CHECKS.items():
+        rows = load_summaries(out, sub)
+        cases: dict[tuple, list[dict]] = {}
+        for r in rows:
+            cases.setdefault((r["screw"], r["rpm"], r["gravity_m_s2"]), []).append(r)
+        for (screw, rpm, g), rs in cases.items():
+            values: dict[float, dict[int, float]] = {}
+            for r in rs:
+                v = r["steady_velocity_m_s"] if r["steady_reached"] else math.nan
+                values.setdefault(level_of(r), {})[int(r["config_bed"]["seed"])] = v
+            ref = pick(values)
+            effects = level_effects(values, ref, CHECK_TOLERANCE)
+            text += ["", f"## {title}: {screw} at {rpm:g} rpm, g = {g:g} m/s^2", "",
+                     f"| {label} | beds (no steady state) | V [mm/s] | +- SEM | difference from {ref * scale:.4g} "
+                     f"| 95 % interval | verdict (+-{CHECK_TOLERANCE:.0%}) |", "|---|---|---|---|---|---|---|"]
+            for e in effects:
+                head = (f"| {e['level'] * scale:.4g} | {e['trials']} ({e['missing']}) | {1e3 * e['mean']:.2f} | "
+                        f"{1e3 * e['sem']:.2f} |")
+                if "difference" not in e:
+                    text.append(head + (" reference | | |" if e["reference"] else " | | |"))
+                    continue
+                lo, hi = e["interval"]
+                more = f"; about {e['beds_needed']} beds would tell" if math.isfinite(e["beds_needed"]) else ""
+                how = f"paired, {e['shared']} beds, r = {e['pair_correlation']:.2f}" if e["paired"] else "unpaired"
+                text.append(head + f" {e['difference']:+.1%} ({how}) | {lo:+.1%} .. {hi:+.1%} | {e['verdict']}{more} |")
+            panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, effects))
+    if panels:
+        fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+        for ax, (name, label, scale, values, effects) in zip(axes[0], panels):
+            for lv, by_seed in values.items():
+                v = [1e3 * x for x in by_seed.values() if math.isfinite(x)]
+                ax.plot([lv * scale] * len(v), v, "o", color="0.7", ms=3)
+            x = [e["level"] * scale for e in effects]
+            ax.errorbar(x, [1e3 * e["mean"] for e in effects], yerr=[2e3 * e["sem"] for e in effects],
+                        fmt="s-", color="C0", capsize=4, label="mean +- 2 SEM")
+            ax.set_xlabel(label)
+            ax.set_ylabel("steady velocity [mm/s]")
+            ax.set_title(name, fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "checks.png", dpi=110)
+        plt.close(fig)
+        text += ["", "![checks](checks.png)"]
+    return text
+
+
 def report(out: Path) -> str:
     import matplotlib
 
@@ -131,87 +231,83 @@ def report(out: Path) -> str:
     import matplotlib.pyplot as plt
 
     rows = load_summaries(out)
-    paper = load_paper_reference()
-    earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
-    lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
-             "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]
-    for r in rows:
-        if not r["steady_reached"]:
-            lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
-                         f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
-                         f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
-            continue
-        lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
-                     f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
-                     f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
-    text = ["## Runs", "", *lines, ""]
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-    fits = {}
-    text += ["## Earth: velocity vs rpm and vs no-slip velocity (slopes with intercept)", "",
-             "| screw | runs | slope [(mm/s)/rpm] | R^2 | paper experiment | V vs V_ns slope | paper simulation |",
-             "|---|---|---|---|---|---|---|"]
-    for k, screw in enumerate(("P4", "P6", "P8")):
-        rs = sorted((r for r in earth if r["screw"] == screw), key=lambda r: r["rpm"])
-        if not rs:
-            continue
-        rpm = np.array([r["rpm"] for r in rs])
-        v = np.array([1e3 * r["steady_velocity_m_s"] for r in rs])
-        vns = np.array([1e3 * r["no_slip_velocity_m_s"] for r in rs])
-        f, fs = fit_line(rpm, v), fit_line(vns, v)
-        fits[screw] = (f, rpm, np.array([r["steady_power_w"] for r in rs]))
-        exp = paper["earth_results"]["experiment_velocity_slope_mm_s_per_rpm"][screw] if paper else math.nan
-        sim = paper["earth_results"]["simulation_slip_slope"][screw] if paper else math.nan
-        text.append(f"| {screw} | {len(rs)} | {f.slope:.3f} | {f.r_squared:.4f} | {exp:.3f} | {fs.slope:.3f} | {sim:.3f} |")
-        c = f"C{k}"
-        ax[0].plot(rpm, v, "o", color=c, label=f"{screw} (slope {f.slope:.3f})")
-        grid = np.linspace(0, 125, 2)
-        if f.n >= 2:
-            ax[0].plot(grid, f(grid), "-", color=c, lw=0.8)
-        ax[0].plot(grid, exp * grid, ":", color=c, lw=1.2, label=f"{screw} paper experiment ({exp:.3f})")
-        ax[1].plot(vns, v, "o", color=c, label=f"{screw} (slope {fs.slope:.3f})")
-    if paper:
-        g = np.linspace(0, 170, 2)
-        ax[1].plot(g, paper["earth_results"]["experiment_slip_slope_all"] * g, "k:", label="paper experiment (0.657)")
-        ax[1].plot(g, paper["earth_results"]["simulation_slip_slope_all"] * g, "k--", label="paper EDEM (0.761)")
-    ax[1].plot([0, 170], [0, 170], color="0.7", lw=0.8, label="no slip")
-    ax[0].set_xlabel("screw speed [rpm]")
-    ax[0].set_ylabel("craft velocity [mm/s]")
-    ax[1].set_xlabel("no-slip velocity pitch x rev/s [mm/s]")
-    ax[1].set_ylabel("craft velocity [mm/s]")
-    for a in ax:
-        a.legend(fontsize=7)
-        a.grid(alpha=0.3)
-    fig.suptitle("Earth gravity: this model (points, solid fits) beside the paper (dotted, dashed)")
-    fig.tight_layout()
-    fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
-    plt.close(fig)
-    low = [r for r in rows if r["gravity_m_s2"] < GRAVITY_PRESETS_M_S2["earth"] - 1e-6]
-    if low:
-        text += ["", "## Low gravity: percent of the scaling-law prediction", "",
-                 "| screw | gravity | rpm | Earth-equivalent rpm | V % of prediction | P % of prediction | paper V % | paper P % |",
-                 "|---|---|---|---|---|---|---|---|"]
-        for r in low:
-            q = gravity_ratio(r["gravity_m_s2"])
-            if r["screw"] not in fits:
+    text: list[str] = []
+    if rows:  # a folder of checks only has no sweep
+        paper = load_paper_reference()
+        earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
+        lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
+                 "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]
+        for r in rows:
+            if not r["steady_reached"]:
+                lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
+                             f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
+                             f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
                 continue
-            f, rpm, power = fits[r["screw"]]
-            v_pred = predicted_velocity(f, r["rpm"], q) * 1e-3  # fit is in mm/s
-            p_pred = predicted_power_w(rpm, power, r["rpm"], q)
-            name = next((k for k, v in GRAVITY_PRESETS_M_S2.items() if abs(v - r["gravity_m_s2"]) < 1e-9), "")
-            pv = pp = "-"
-            if paper and name in paper["gravity_scaling"] and r["rpm"] in paper["gravity_scaling"][name]["rpm"]:
-                i = paper["gravity_scaling"][name]["rpm"].index(r["rpm"])
-                pv = f"{paper['gravity_scaling'][name]['velocity_percent_of_prediction'][i]:.1f}"
-                pp = f"{paper['gravity_scaling'][name]['power_percent_of_prediction'][i]:.1f}"
-            text.append(f"| {r['screw']} | {name or r['gravity_m_s2']} | {r['rpm']:g} | {r['rpm'] / math.sqrt(q):.1f} | "
-                        f"{100 * r['steady_velocity_m_s'] / v_pred:.1f} | {100 * r['steady_power_w'] / p_pred:.1f} | {pv} | {pp} |")
-    widths = load_summaries(out, "width")
-    if widths:
-        text += ["", "## Bed-width check (wall effects)", "", "| screw | rpm | bed width [mm] | V [mm/s] | V/V_ns |",
-                 "|---|---|---|---|---|"]
-        for r in sorted(widths, key=lambda r: r["config_bed"]["width_m"]):
-            text.append(f"| {r['screw']} | {r['rpm']:g} | {1e3 * r['config_bed']['width_m']:.0f} | "
-                        f"{1e3 * r['steady_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} |")
+            lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
+                         f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
+                         f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
+        text += ["## Runs", "", *lines, ""]
+        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+        fits = {}
+        text += ["## Earth: velocity vs rpm and vs no-slip velocity (slopes with intercept)", "",
+                 "| screw | runs | slope [(mm/s)/rpm] | R^2 | paper experiment | V vs V_ns slope | paper simulation |",
+                 "|---|---|---|---|---|---|---|"]
+        for k, screw in enumerate(("P4", "P6", "P8")):
+            rs = sorted((r for r in earth if r["screw"] == screw), key=lambda r: r["rpm"])
+            if not rs:
+                continue
+            rpm = np.array([r["rpm"] for r in rs])
+            v = np.array([1e3 * r["steady_velocity_m_s"] for r in rs])
+            vns = np.array([1e3 * r["no_slip_velocity_m_s"] for r in rs])
+            f, fs = fit_line(rpm, v), fit_line(vns, v)
+            fits[screw] = (f, rpm, np.array([r["steady_power_w"] for r in rs]))
+            exp = paper["earth_results"]["experiment_velocity_slope_mm_s_per_rpm"][screw] if paper else math.nan
+            sim = paper["earth_results"]["simulation_slip_slope"][screw] if paper else math.nan
+            text.append(f"| {screw} | {len(rs)} | {f.slope:.3f} | {f.r_squared:.4f} | {exp:.3f} | {fs.slope:.3f} | {sim:.3f} |")
+            c = f"C{k}"
+            ax[0].plot(rpm, v, "o", color=c, label=f"{screw} (slope {f.slope:.3f})")
+            grid = np.linspace(0, 125, 2)
+            if f.n >= 2:
+                ax[0].plot(grid, f(grid), "-", color=c, lw=0.8)
+            ax[0].plot(grid, exp * grid, ":", color=c, lw=1.2, label=f"{screw} paper experiment ({exp:.3f})")
+            ax[1].plot(vns, v, "o", color=c, label=f"{screw} (slope {fs.slope:.3f})")
+        if paper:
+            g = np.linspace(0, 170, 2)
+            ax[1].plot(g, paper["earth_results"]["experiment_slip_slope_all"] * g, "k:", label="paper experiment (0.657)")
+            ax[1].plot(g, paper["earth_results"]["simulation_slip_slope_all"] * g, "k--", label="paper EDEM (0.761)")
+        ax[1].plot([0, 170], [0, 170], color="0.7", lw=0.8, label="no slip")
+        ax[0].set_xlabel("screw speed [rpm]")
+        ax[0].set_ylabel("craft velocity [mm/s]")
+        ax[1].set_xlabel("no-slip velocity pitch x rev/s [mm/s]")
+        ax[1].set_ylabel("craft velocity [mm/s]")
+        for a in ax:
+            a.legend(fontsize=7)
+            a.grid(alpha=0.3)
+        fig.suptitle("Earth gravity: this model (points, solid fits) beside the paper (dotted, dashed)")
+        fig.tight_layout()
+        fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
+        plt.close(fig)
+        low = [r for r in rows if r["gravity_m_s2"] < GRAVITY_PRESETS_M_S2["earth"] - 1e-6]
+        if low:
+            text += ["", "## Low gravity: percent of the scaling-law prediction", "",
+                     "| screw | gravity | rpm | Earth-equivalent rpm | V % of prediction | P % of prediction | paper V % | paper P % |",
+                     "|---|---|---|---|---|---|---|---|"]
+            for r in low:
+                q = gravity_ratio(r["gravity_m_s2"])
+                if r["screw"] not in fits:
+                    continue
+                f, rpm, power = fits[r["screw"]]
+                v_pred = predicted_velocity(f, r["rpm"], q) * 1e-3  # fit is in mm/s
+                p_pred = predicted_power_w(rpm, power, r["rpm"], q)
+                name = next((k for k, v in GRAVITY_PRESETS_M_S2.items() if abs(v - r["gravity_m_s2"]) < 1e-9), "")
+                pv = pp = "-"
+                if paper and name in paper["gravity_scaling"] and r["rpm"] in paper["gravity_scaling"][name]["rpm"]:
+                    i = paper["gravity_scaling"][name]["rpm"].index(r["rpm"])
+                    pv = f"{paper['gravity_scaling'][name]['velocity_percent_of_prediction'][i]:.1f}"
+                    pp = f"{paper['gravity_scaling'][name]['power_percent_of_prediction'][i]:.1f}"
+                text.append(f"| {r['screw']} | {name or r['gravity_m_s2']} | {r['rpm']:g} | {r['rpm'] / math.sqrt(q):.1f} | "
+                            f"{100 * r['steady_velocity_m_s'] / v_pred:.1f} | {100 * r['steady_power_w'] / p_pred:.1f} | {pv} | {pp} |")
+    text += check_sections(out, plt)
     md = "\n".join(text) + "\n"
     (out / "report.md").write_text(md)
     return md
@@ -235,6 +331,10 @@ def main(argv=None) -> int:
     c.add_argument("--out", type=Path, default=DEFAULT_OUT)
     c.add_argument("--case", default="P6:60:earth")
     c.add_argument("--divisors", type=int, nargs="+", default=[1, 2])
+    for p in (w, c):
+        p.add_argument("--seeds", type=int, default=1, help="beds a level (the configuration's bed seed + 0, 1, ...)")
+        p.add_argument("--workers", type=int, default=1, help="processes (one numba thread each)")
+        p.add_argument("--duration", type=float, help="simulated seconds a run at Earth gravity (default: the config's)")
     rep = sub.add_parser("report")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT)
     args = ap.parse_args(argv)
@@ -242,9 +342,9 @@ def main(argv=None) -> int:
     if args.verb == "run":
         run_cases(args.config, args.cases, args.out)
     elif args.verb == "width":
-        run_width_check(args.config, args.case, args.widths, args.out)
+        run_width_check(args.config, args.case, args.widths, args.out, args.seeds, args.workers, args.duration)
     elif args.verb == "coupling":
-        run_coupling_study(args.config, args.case, args.divisors, args.out)
+        run_coupling_study(args.config, args.case, args.divisors, args.out, args.seeds, args.workers, args.duration)
     else:
         print(report(args.out))
     return 0

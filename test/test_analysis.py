@@ -177,6 +177,35 @@ def test_an_exactly_scaled_campaign_is_100_percent_of_the_scaling_laws(tmp_path)
     assert (tmp_path / "gravity_scaling.png").stat().st_size > 0
 
 
+def test_a_level_effect_paired_over_beds_is_resolved_where_the_beds_scatter_far_more():
+    """Beds scatter +-10 %; a setting that moves every bed's velocity by +0.5 % (runs 0.3 % apart
+    otherwise) is *within* +-2 % paired over 12 beds, one that moves it by +6 % *differs*; the
+    same +0.5 % on unshared beds is unresolved (Welch), with the beds that would tell."""
+    from scipy import stats
+
+    from screw_vehicle_sim.analysis.campaign import level_effects
+
+    rng = np.random.default_rng(3)
+    bed = 0.06 * np.exp(rng.normal(0.0, 0.10, 12))
+    noise = lambda: rng.normal(0.0, 0.003, 12)  # noqa: E731
+    ref = dict(enumerate(bed * (1 + noise())))
+    small = dict(enumerate(bed * (1.005 + noise())))
+    big = dict(enumerate(bed * (1.06 + noise())))
+    big[5] = math.nan  # no steady state: left out, counted
+    (r0, r1, r2) = level_effects({0.16: small, 0.20: big, 0.24: ref}, 0.24)
+    assert r2["reference"] and "difference" not in r2
+    assert r0["paired"] and r0["verdict"] == "within" and r0["difference"] == pytest.approx(0.005, abs=0.003)
+    d = (np.array([small[s] for s in range(12)]) - np.array([ref[s] for s in range(12)])) / np.mean(list(ref.values()))
+    assert r0["difference_sem"] == pytest.approx(d.std(ddof=1) / math.sqrt(12), rel=1e-12)
+    half = stats.t.ppf(0.975, 11) * r0["difference_sem"]
+    assert r0["interval"] == pytest.approx((d.mean() - half, d.mean() + half), rel=1e-12)
+    assert r1["verdict"] == "differs" and r1["missing"] == 1 and r1["shared"] == 11
+    assert r1["difference"] == pytest.approx(0.06, abs=0.01)
+    apart = level_effects({1: {s + 100: v for s, v in small.items()}, 2: ref}, 2)[0]
+    assert not apart["paired"] and apart["verdict"] == "unresolved"
+    assert apart["beds_needed"] > 12 and abs(apart["interval"][1] - apart["interval"][0]) > 0.04
+
+
 def test_outputs_are_written(tmp_path):
     rows = [_row(s, EARTH, r, p * r / 60 * 0.7) for s, p in (("P4", 0.04), ("P8", 0.08)) for r in (45, 90)]
     summary = write_outputs(rows, tmp_path)

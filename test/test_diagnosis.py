@@ -125,6 +125,33 @@ def test_a_dem_model_with_one_seed_counts_its_run_as_one_more_trial():
     assert Comparison(seeded, meas, pred).sigma == pytest.approx(sem)  # seeds give their own spread (0 here)
 
 
+def test_a_fit_through_beds_shared_by_every_condition_reports_their_common_error():
+    """Predictions that are means over the same S = 4 beds at every condition share each bed's
+    offset (a fast bed is fast everywhere). Over 4000 synthetic experiments (12 data, a known
+    slope J, beds with a common offset twice their own noise), the least-squares estimate
+    scatters as the sandwich with the beds' estimated correlation says (within 10 %), while
+    (J^T J)^-1, which takes the errors as independent, claims less than half that variance."""
+    from screw_vehicle_sim.diagnosis.workflow import parameter_covariance, shared_error_correlation
+
+    rng = np.random.default_rng(11)
+    n, S, trials = 12, 4, 4000
+    slope = np.linspace(0.5, 1.5, n)  # d prediction / d value
+    common, own, meas = 0.10, 0.05, 0.05  # bed offset, a run's own noise, the measured mean's noise
+    sigma = np.sqrt(meas ** 2 + (common ** 2 + own ** 2) / S)  # each entry's full standard error
+    J = (slope / sigma)[:, None]
+    theta, sandwich = [], []
+    for _ in range(trials):
+        beds = rng.normal(0, common, S)[:, None] + rng.normal(0, own, (S, n))  # (seeds, data)
+        residual = rng.normal(0, meas, n) - beds.mean(0)  # measured - predicted at the true value
+        theta.append(np.linalg.lstsq(J, residual / sigma, rcond=None)[0][0])
+        sandwich.append(parameter_covariance(J, shared_error_correlation(beds, sigma))[0, 0])
+    empirical = np.var(theta)
+    assert np.mean(sandwich) == pytest.approx(empirical, rel=0.10)
+    assert parameter_covariance(J)[0, 0] < 0.5 * empirical
+    r = shared_error_correlation(np.array([[1.0, 2.0, np.nan], [3.0, 4.0, 5.0]]), np.ones(3))
+    assert np.diag(r) == pytest.approx(1.0) and r[0, 1] == pytest.approx(2.0 / 2) and r[0, 2] == 0.0
+
+
 def test_the_papers_experiments_load_as_a_measurement_set():
     m = MeasurementSet.from_paper(PAPER)
     assert len(m) == 6 + 7 + 7

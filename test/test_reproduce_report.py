@@ -60,3 +60,22 @@ def test_a_saved_run_analysed_again_gives_its_summarys_steady_figures(tmp_path):
     for key in ("steady_reached", "steady_velocity_m_s", "steady_power_w", "travel_ratio", "max_tilt_rad"):
         assert row[key] == pytest.approx(result.summary[key], rel=1e-12), key
     assert row["steady_reached"] and 0.0 <= row["max_tilt_rad"] < SteadyParams().max_tilt_rad
+
+
+def test_the_width_check_reports_each_width_against_the_widest_paired_over_beds(tmp_path):
+    """A folder of width-check runs only (``reproduce width --seeds``): the report gives each
+    width's mean and its difference from the widest bed's, paired over the beds (seeds), and
+    the verdict against 2 %: walls that slow every bed by 10 % differ, 0.5 % is within."""
+    for seed, bed in enumerate((0.055, 0.061, 0.066, 0.058)):
+        for width, v in ((0.13, 0.90 * bed), (0.16, 0.995 * bed), (0.20, bed)):
+            d = tmp_path / "width" / f"P6_60rpm_earth_w{1e3 * width:.0f}mm_s{seed}"
+            d.mkdir(parents=True)
+            s = _summary(60.0, 9.81, v + 1e-5 * seed, 0.3)
+            (d / "run.json").write_text(json.dumps({"summary": s, "config": {"bed": {"width_m": width, "seed": 777 + seed}}}))
+    md = report(tmp_path)
+    assert "## Runs" not in md  # no sweep in this folder
+    rows = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| 1") or line.startswith("| 2")}
+    assert "reference" in rows["200"]
+    assert "-10.0% (paired, 4 beds, r = 1.00)" in rows["130"] and rows["130"].rstrip("| ").endswith("differs")
+    assert "-0.5% (paired, 4 beds, r = 1.00)" in rows["160"] and "within" in rows["160"]
+    assert (tmp_path / "checks.png").stat().st_size > 10_000

@@ -96,6 +96,69 @@ def gravity_scaling(cond: list[dict], fits: dict[str, dict]) -> list[dict]:
     return out
 
 
+def level_effects(values: dict[float, dict[int, float]], reference: float, tolerance: float = 0.02,
+                  confidence: float = 0.95) -> list[dict]:
+    """How far one setting (bed width, coupling interval: a *level*) moves a figure that repeated
+    trials measure: ``values[level][seed]``, one trial per bed seed. Per level: trials, mean and
+    SEM; against the ``reference`` level: the difference as a fraction of the reference mean,
+    its standard error and its ``confidence`` interval (Student t), and a verdict against
+    ``tolerance`` (a fraction):
+
+    - ``paired`` when the two levels share at least three seeds: the mean over the shared beds
+      of (level - reference), so the scatter of the beds themselves cancels as far as the runs
+      stay alike (``pair_correlation``: a chaotic bed decorrelates them, and the pairing then
+      gains nothing);
+      otherwise the two means (Welch's degrees of freedom);
+    - ``within`` (the interval lies inside +-tolerance), ``differs`` (it lies wholly outside),
+      else ``unresolved``, with ``beds_needed`` where the difference itself is inside: the
+      trials a level that would narrow the interval to the distance from it to the tolerance.
+
+    Non-finite trials (no steady state) are left out and counted in ``missing``."""
+    from scipy import stats
+
+    def finite(d):
+        return {s: float(v) for s, v in d.items() if v is not None and math.isfinite(v)}
+
+    ref = finite(values[reference])
+    ref_mean, ref_sem = _mean_sem(ref.values())
+    out = []
+    for level in sorted(values):
+        own = finite(values[level])
+        mean, sem = _mean_sem(own.values())
+        row = dict(level=level, trials=len(own), missing=len(values[level]) - len(own), mean=mean, sem=sem,
+                   reference=level == reference)
+        out.append(row)
+        if level == reference or not own or not ref or not ref_mean:
+            continue
+        shared = sorted(set(own) & set(ref))
+        r_pairs = math.nan
+        if len(shared) >= 3:
+            a, b = np.array([own[s] for s in shared]), np.array([ref[s] for s in shared])
+            d = (a - b) / ref_mean
+            n = len(d)
+            diff, se, dof = float(d.mean()), float(d.std(ddof=1) / math.sqrt(n)), n - 1
+            if a.std() > 0 and b.std() > 0:
+                r_pairs = float(np.corrcoef(a, b)[0, 1])
+        elif len(own) > 1 and len(ref) > 1:
+            n = min(len(own), len(ref))
+            diff, se = (mean - ref_mean) / ref_mean, math.hypot(sem, ref_sem) / abs(ref_mean)
+            a, b = sem ** 2, ref_sem ** 2
+            dof = (a + b) ** 2 / (a ** 2 / (len(own) - 1) + b ** 2 / (len(ref) - 1)) if a + b > 0 else n - 1
+        else:
+            continue
+        half = float(stats.t.ppf(0.5 + confidence / 2, max(dof, 1)) * se)
+        lo, hi = diff - half, diff + half
+        verdict = ("within" if -tolerance <= lo and hi <= tolerance
+                   else "differs" if lo > tolerance or hi < -tolerance else "unresolved")
+        needed = math.nan
+        if verdict == "unresolved" and abs(diff) < tolerance and half > 0:
+            needed = math.ceil(n * (half / (tolerance - abs(diff))) ** 2)
+        row.update(paired=len(shared) >= 3, shared=len(shared), pair_correlation=r_pairs, difference=diff,
+                   difference_sem=se,
+                   interval=(lo, hi), verdict=verdict, beds_needed=needed)
+    return out
+
+
 def summarise(rows: list[dict]) -> dict:
     cond = conditions(rows)
     fits = earth_fits(rows)

@@ -280,14 +280,16 @@ class CurrentLimit(Effect):
 
 
 class GearRatioError(Effect):
-    """The gearbox's true ratio is not the catalogue's round number (Pololu lists 50:1 for a
-    ratio that is not exactly 50), while the host converts rpm to encoder ticks with the
-    catalogue value: the screws turn at the set-point / scale, though the encoders report it
-    exactly. The motor's output speed and torque scale with the ratio."""
+    """The gearbox's true ratio is not the one the host converts rpm to encoder ticks with:
+    the catalogue's round number (Pololu lists 50:1 for a ratio that is not exactly 50), or
+    another gearbox of the range than the one configured (the 37D comes as 30:1, 50:1, 70:1:
+    70 / 50 = 1.4, the upper bound's reason). The screws turn at the set-point / scale,
+    though the encoders report it exactly. The motor's output speed and torque scale with
+    the ratio."""
 
     name = "gear_ratio_error"
     acts_on = "drive chain"
-    parameters = (Parameter("ratio_scale", "-", 1.0, 0.8, 1.25, 1.05),)
+    parameters = (Parameter("ratio_scale", "-", 1.0, 0.8, 1.5, 1.05),)
 
     def configure(self, data, values):
         s = values["ratio_scale"]

@@ -40,7 +40,10 @@ PLUGIN = "test.effect_plugins:Bulldozing"
 
 
 DEM_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P6", "P8") for r in (60, 75, 90)]
-DEM_HIDDEN = {"gear_ratio_error": {"ratio_scale": 1.15}}
+# 1.25: the baseline's misfit must stand well above the noise floor for the 70 % fall of
+# the held-out error to be possible at all: at 1.15 it was 3.66 RMS z against the truth's own
+# 1.31, so at most 64 % (docs/diagnosis.md)
+DEM_HIDDEN = {"gear_ratio_error": {"ratio_scale": 1.25}}
 DEM_CANDIDATES = ["payload_mass", "tether_drag", "screw_friction", "gear_ratio_error"]
 HEADER = ["| twin | hidden (truth) | ranked first | accepted | fitted value (95 % interval) | held-out RMS z "
           "before -> after | chi2_red before -> after (truth's) | runs, wall |", "|---|---|---|---|---|---|---|---|"]

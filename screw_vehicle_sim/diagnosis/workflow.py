@@ -74,6 +74,21 @@ class Comparison:
     def sigma(self) -> np.ndarray:
         return np.sqrt(self.measurements.sem(self.pooled_scatter) ** 2 + self.model_sem ** 2)
 
+    def shared_bed_correlation(self, entries: np.ndarray) -> np.ndarray | None:
+        """The correlation in z between the prediction errors of ``entries`` (a (conditions,
+        outputs) mask; row-major order) through the seeds the model's runs share: a stochastic
+        model run with the same seeds at every condition averages the same beds everywhere,
+        and a bed that drives fast drives fast at every condition (12 mm grains, 4 beds: 5 of
+        6 conditions alike), so the mean's error is common to all of them
+        (``shared_error_correlation``). None when the seeds share nothing (a deterministic
+        model, or one seed: its scatter is the trials')."""
+        if not (self.model.stochastic and self.model.spec.seeds > 1):
+            return None
+        seeds, outputs = self.model.spec.seeds, self.outputs
+        v = np.array([[[float(rs[s][o]) if s < len(rs) else np.nan for o in outputs] for rs in self.prediction.rows]
+                      for s in range(seeds)])  # (seeds, conditions, outputs)
+        return shared_error_correlation(v.reshape(seeds, -1)[:, entries.ravel()], self.sigma.ravel()[entries.ravel()])
+
     @property
     def residual(self) -> np.ndarray:
         """measured - predicted, (conditions, outputs), in the outputs' units."""
@@ -178,6 +193,34 @@ class Comparison:
                     n_params=self.n_params, rmse=self.rmse(), bias=self.bias())
 
 
+def shared_error_correlation(per_seed: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Correlation in z units between entries whose predictions are means over the same S
+    seeds: ``per_seed`` (S, N) the runs' values (NaN: that seed has none there), ``sigma`` (N)
+    each entry's full standard error. The covariance of the mean from each seed's deviation,
+    sum_s D_sk D_sl / (S (S - 1)), over sigma_k sigma_l off the diagonal; 1 on it (sigma already
+    holds the diagonal). A seed without a value at an entry contributes nothing there."""
+    S = per_seed.shape[0]
+    if S < 2:
+        return np.eye(per_seed.shape[1])
+    with np.errstate(invalid="ignore"):
+        mean = np.array([np.mean(c[np.isfinite(c)]) if np.isfinite(c).any() else np.nan for c in per_seed.T])
+    d = np.nan_to_num(per_seed - mean)
+    corr = d.T @ d / (S * (S - 1)) / np.outer(sigma, sigma)
+    np.fill_diagonal(corr, 1.0)
+    return corr
+
+
+def parameter_covariance(J: np.ndarray, correlation: np.ndarray | None = None) -> np.ndarray:
+    """The least-squares estimate's covariance from J (d z / d value, data x parameters): (J^T J)^-1
+    for independent errors of unit variance in z; with their ``correlation`` R, the sandwich
+    A R A^T, A = (J^T J)^-1 J^T (a shared error does not average out over the data, however many)."""
+    pinv = np.linalg.pinv(J.T @ J)
+    if correlation is None:
+        return pinv
+    A = pinv @ J.T
+    return A @ correlation @ A.T
+
+
 def _level(v):
     return v if isinstance(v, str) else float(v)
 
@@ -220,6 +263,9 @@ class FitResult:
     at_bound: list[str] = field(default_factory=list)
     n_evaluations: int = 0
     jacobian_final: bool = False  # taken afresh at the fitted values (``refine``), not the fit's secant
+    # every model the fit evaluated: (parameter values in ``names`` order, prediction mean), the
+    # start's first; a stochastic model's Jacobian is the regression through them (``refine``)
+    evaluated: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
 
     def interval95(self, effect: str, parameter: str) -> tuple[float, float]:
         v, s = self.effects[effect][parameter], self.stderr[effect][parameter]
@@ -264,6 +310,7 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
         return z[used]
 
     best_c, best_theta = start, theta.copy()
+    evaluated = [(theta.copy(), start.prediction.mean)]
     z = z_of(start)
     evaluations = 0
     shrink = 1.0
@@ -277,6 +324,7 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
             break
         c = compare(model.with_effects(values_of(new)), meas, predictor, n_params)
         evaluations += 1
+        evaluated.append((new.copy(), c.prediction.mean))
         if np.any(used & ~c.used):  # the model lost a steady state the data have: not a better fit
             shrink *= 0.5
             continue
@@ -292,16 +340,18 @@ def fit(start: Comparison, predictor: Predictor, effects: list[str], jacobian: n
             shrink *= 0.5
     if best_c is start:  # the start itself is the best: its comparison with the parameters counted
         best_c = Comparison(start.model, meas, start.prediction, n_params, start.pooled_scatter)
-    result = _fit_result(values_of(best_theta), best_c, J, names, evaluations, final=False, used=used)
+    result = _fit_result(values_of(best_theta), best_c, J, names, evaluations, final=False, used=used,
+                         evaluated=evaluated)
     return refine(result, predictor) if final_jacobian else result
 
 
 def _fit_result(values, comparison: Comparison, J: np.ndarray, names, evaluations: int, final: bool,
-                used: np.ndarray) -> FitResult:
-    """Standard errors from J (covariance (J^T J)^-1 max(1, chi2_red)) and bound warnings."""
+                used: np.ndarray, evaluated=()) -> FitResult:
+    """Standard errors from J (``parameter_covariance`` x max(1, chi2_red), with the errors'
+    correlation through shared seeds, ``Comparison.shared_bed_correlation``) and bound warnings."""
     registry = comparison.model.registry
     params = [next(p for p in registry[n].parameters if p.name == pn) for n, pn in names]
-    cov = np.linalg.pinv(J.T @ J) * max(1.0, comparison.chi2_red)
+    cov = parameter_covariance(J, comparison.shared_bed_correlation(used)) * max(1.0, comparison.chi2_red)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
@@ -315,31 +365,63 @@ def _fit_result(values, comparison: Comparison, J: np.ndarray, names, evaluation
                 at_bound.append(f"{name}.{pname} = {v:.4g} {p.unit}: " +
                                 ("fitted at its off value (the data show none of it)" if bound == p.off
                                  else f"at its bound {bound:g} (the data want more than its range allows)"))
-    return FitResult(values, stderr, corr, comparison, J, names, used, at_bound, evaluations, final)
+    return FitResult(values, stderr, corr, comparison, J, names, used, at_bound, evaluations, final,
+                     list(evaluated))
 
 
 def refine(result: FitResult, predictor: Predictor) -> FitResult:
-    """``result`` with its Jacobian taken afresh at the fitted values (a step of a quarter of
-    each parameter's probe distance, inward from a bound), so that the standard errors do not
-    rest on the fit's secant updates. One evaluation of every condition per parameter."""
+    """``result`` with its Jacobian taken afresh at the fitted values, so that the standard
+    errors do not rest on the fit's secant updates. A deterministic model: a finite step of a
+    quarter of each parameter's probe distance (inward from a bound). A stochastic one (the
+    DEM): a chaotic bed makes every parameter value another realisation (12 mm grains, 4 beds:
+    a step of 0.0125 in a gear ratio moved velocities by as much in either direction, and
+    the finite-difference slopes, noise, made the standard error 3x too small), so one step of
+    the whole probe distance and then, per prediction, the least-squares slope through every
+    model the fit evaluated (a response surface: the noise averages over them; at least two
+    more evaluations than parameters, else the finite difference). One evaluation of every
+    condition per parameter."""
     if result.jacobian_final:
         return result
     c = result.comparison
+    stochastic = c.model.stochastic
+    theta = np.array([result.effects[n][pn] for n, pn in result.names], float)
+    evaluated = list(result.evaluated)
     cols = []
-    for name, pname in result.names:
+    for k, (name, pname) in enumerate(result.names):
         p = next(p for p in c.model.registry[name].parameters if p.name == pname)
         v = result.effects[name][pname]
-        h = 0.25 * (p.probe - p.off)
+        h = (1.0 if stochastic else 0.25) * (p.probe - p.off)
         if not (min(p.lower, p.upper) <= v + h <= max(p.lower, p.upper)):
             h = -h
         pred = predictor.predict(c.model.with_effects({name: {pname: v + h}}), c.measurements.conditions,
                                  c.measurements.outputs)
+        at = theta.copy()
+        at[k] += h
+        evaluated.append((at, pred.mean))
         cols.append(np.nan_to_num((pred.mean - c.prediction.mean) / c.sigma)[result.used] / h)
-    return _fit_result(result.effects, c, np.column_stack(cols), result.names,
-                       result.n_evaluations + len(cols), final=True, used=result.used)
+    J = np.column_stack(cols)
+    if stochastic and len(evaluated) >= len(theta) + 2:
+        J = _regression_jacobian(evaluated, theta, c.sigma, result.used, fallback=J)
+    return _fit_result(result.effects, c, J, result.names, result.n_evaluations + len(cols), final=True,
+                       used=result.used, evaluated=evaluated)
 
 
-# --------------------------------------------------------------------------- diagnose
+def _regression_jacobian(evaluated, theta: np.ndarray, sigma: np.ndarray, used: np.ndarray,
+                         fallback: np.ndarray) -> np.ndarray:
+    """d prediction / d value over sigma at the used entries: per entry, the least-squares
+    plane through (values, prediction) of the evaluated models with a value there (``refine``);
+    ``fallback``'s row where fewer than parameters + 2 have one."""
+    X = np.column_stack([np.ones(len(evaluated)), np.array([t for t, _ in evaluated]) - theta])
+    Y = np.array([m.ravel() for _, m in evaluated])[:, used.ravel()]
+    sig = sigma.ravel()[used.ravel()]
+    J = fallback.copy()
+    for i in range(Y.shape[1]):
+        ok = np.isfinite(Y[:, i])
+        if ok.sum() >= X.shape[1] + 1 and np.linalg.matrix_rank(X[ok]) == X.shape[1]:
+            coef, *_ = np.linalg.lstsq(X[ok], Y[ok, i], rcond=None)
+            J[i] = coef[1:] / sig[i]
+    return J
+
 
 @dataclass
 class Candidate:
