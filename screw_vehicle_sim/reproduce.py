@@ -21,6 +21,7 @@ import json
 import logging
 import math
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,16 +94,25 @@ def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, 
                                                                   cfg.run.gravity_m_s2))
             jobs.append((cfg.model_dump(mode="json"), str(target)))
     log.info("%s: %d runs to do (%d done already)", out, len(jobs), len(levels) * seeds - len(jobs))
+    t0 = time.perf_counter()
+
+    def done(n: int, line: str) -> None:
+        dt = time.perf_counter() - t0
+        print(line, flush=True)
+        log.info("%s: run %d of %d done, %.0f s, about %.0f s left", out.name, n, len(jobs), dt,
+                 dt / n * (len(jobs) - n))
+
     if workers > 1 and len(jobs) > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed
         from multiprocessing import get_context
 
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(_run_saved, *job, True) for job in jobs]):
-                print(fut.result(), flush=True)
+            futures = [pool.submit(_run_saved, *job, True) for job in jobs]
+            for n, fut in enumerate(as_completed(futures), 1):
+                done(n, fut.result())
     else:
-        for job in jobs:
-            print(_run_saved(*job), flush=True)
+        for n, job in enumerate(jobs, 1):
+            done(n, _run_saved(*job))
 
 
 def _run_saved(config: dict, target: str, single_thread: bool = False) -> str:
@@ -186,7 +196,7 @@ def check_sections(out: Path, plt) -> list[str]:
             values: dict[float, dict[int, float]] = {}
             for r in rs:
                 v = r["steady_velocity_m_s"] if r["steady_reached"] else math.nan
-                values.setdefault(level_of(r), {})[int(r["config_bed"]["seed"])] = v
+                values.setdefault(level_of(r), {})[int(r["dir"].rsplit("_s", 1)[1])] = v  # bed seed offset
             ref = pick(values)
             effects = level_effects(values, ref, CHECK_TOLERANCE)
             text += ["", f"## {title}: {screw} at {rpm:g} rpm, g = {g:g} m/s^2", "",

@@ -152,6 +152,30 @@ def test_a_fit_through_beds_shared_by_every_condition_reports_their_common_error
     assert np.diag(r) == pytest.approx(1.0) and r[0, 1] == pytest.approx(2.0 / 2) and r[0, 2] == 0.0
 
 
+def test_the_slope_of_a_noisy_model_is_the_regression_through_its_evaluations():
+    """Predictions with a true slope of -1 sigma per 0.1 and run-to-run noise of 0.2 sigma (a
+    chaotic bed: every value is another realisation), evaluated at 1.0 .. 1.25 as a fit does:
+    the regression through all six recovers the slope within 30 % (3 standard errors); a
+    finite step of 0.0125 would carry a noise of 0.2 sqrt(2) / 0.0125 = 23 sigma per unit,
+    2.3x the slope itself."""
+    from screw_vehicle_sim.diagnosis.workflow import regression_jacobian
+
+    rng = np.random.default_rng(5)
+    thetas = np.array([1.0, 1.05, 1.1, 1.18, 1.22, 1.25])
+    sigma = np.full((6, 2), 0.01)
+    used = np.ones((6, 2), bool)
+    used[0, 1] = False
+    evaluated = []
+    for t in thetas:
+        mean = 0.05 - 10.0 * sigma * (t - 1.0) + rng.normal(0.0, 0.2, (6, 2)) * sigma
+        evaluated.append((np.array([t]), mean))
+    evaluated[2][1][3, 0] = np.nan  # a lost steady state at one value: that entry regresses on the rest
+    fallback = np.full((used.sum(), 1), 99.0)
+    J = regression_jacobian(evaluated, np.array([1.22]), sigma, used, fallback)
+    assert J[:, 0] == pytest.approx(np.full(used.sum(), -10.0), rel=0.3)
+    assert regression_jacobian(evaluated[:2], np.array([1.0]), sigma, used, fallback)[0, 0] == 99.0  # too few
+
+
 def test_the_papers_experiments_load_as_a_measurement_set():
     m = MeasurementSet.from_paper(PAPER)
     assert len(m) == 6 + 7 + 7

@@ -79,3 +79,21 @@ def test_the_width_check_reports_each_width_against_the_widest_paired_over_beds(
     assert "-10.0% (paired, 4 beds, r = 1.00)" in rows["130"] and rows["130"].rstrip("| ").endswith("differs")
     assert "-0.5% (paired, 4 beds, r = 1.00)" in rows["160"] and "within" in rows["160"]
     assert (tmp_path / "checks.png").stat().st_size > 10_000
+
+
+def test_a_check_runs_each_level_on_each_bed_resumes_and_reports(tmp_path, capsys):
+    """``reproduce coupling --seeds 3`` on the RFT terrain (whose coupling interval is its own
+    ``rft.interval_s``, so ``coupling_steps`` changes nothing, and which has no bed to seed):
+    three runs a level, one folder a run, nothing run again on a second call, and the report
+    pairs them: 0 % difference, within 2 %."""
+    from screw_vehicle_sim.reproduce import run_coupling_study
+
+    run_coupling_study("run_rft", "P6:60:earth", [1, 2], tmp_path, seeds=3, duration_s=1.5)
+    dirs = sorted(p.name for p in (tmp_path / "coupling").iterdir())
+    assert dirs == [f"P6_60rpm_earth_c{c}_s{s}" for c in (10, 5) for s in range(3)]
+    capsys.readouterr()
+    run_coupling_study("run_rft", "P6:60:earth", [1, 2], tmp_path, seeds=3, duration_s=1.5)
+    assert "simulated in" not in capsys.readouterr().out  # all there: nothing ran
+    md = report(tmp_path)
+    row = next(line for line in md.splitlines() if line.startswith("| 5 |"))
+    assert "| 3 (0) |" in row and "+0.0% (paired, 3 beds" in row and row.rstrip("| ").endswith("within")

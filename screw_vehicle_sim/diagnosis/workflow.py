@@ -21,6 +21,10 @@ measured output (a DEM model run with one seed counts as one trial: ``Comparison
   conditions) is suggested; a fitted parameter at a bound and parameters of one effect that
   trade off (|correlation| > 0.95) are flagged; a candidate that cannot move any prediction by
   one sigma over its whole range is listed as unseen by this data.
+- fit: Gauss-Newton within the bounds (``fit``); standard errors from a Jacobian taken afresh
+  at the result (``refine``: on a stochastic model, the regression through every model the
+  fit evaluated, since each value is another realisation of the beds), with the correlation
+  the model's shared seeds give its errors at every condition (``parameter_covariance``).
 - add: a candidate is accepted only if, all at once, (1) the error on held-out conditions
   falls (leave one level of a condition variable out: gravity if the data has several, else
   the screw; the effect refitted without that level, by one Gauss-Newton step from the full
@@ -401,12 +405,12 @@ def refine(result: FitResult, predictor: Predictor) -> FitResult:
         cols.append(np.nan_to_num((pred.mean - c.prediction.mean) / c.sigma)[result.used] / h)
     J = np.column_stack(cols)
     if stochastic and len(evaluated) >= len(theta) + 2:
-        J = _regression_jacobian(evaluated, theta, c.sigma, result.used, fallback=J)
+        J = regression_jacobian(evaluated, theta, c.sigma, result.used, fallback=J)
     return _fit_result(result.effects, c, J, result.names, result.n_evaluations + len(cols), final=True,
                        used=result.used, evaluated=evaluated)
 
 
-def _regression_jacobian(evaluated, theta: np.ndarray, sigma: np.ndarray, used: np.ndarray,
+def regression_jacobian(evaluated, theta: np.ndarray, sigma: np.ndarray, used: np.ndarray,
                          fallback: np.ndarray) -> np.ndarray:
     """d prediction / d value over sigma at the used entries: per entry, the least-squares
     plane through (values, prediction) of the evaluated models with a value there (``refine``);
