@@ -10,8 +10,8 @@ after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
 ``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
 hidden gear-ratio error at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and
 ``--seeds`` beds per prediction; writes ``dem_twin.md`` and its report
-``dem_gear_ratio_error/``. Some 300 runs of ``--duration`` seconds (about 12 s of one core a
-run of 1.5 s).
+``dem_gear_ratio_error/``. Some 500 runs of ``--duration`` seconds (about 12 s of one core a
+run of 1.5 s: an hour on two workers).
 """
 from __future__ import annotations
 

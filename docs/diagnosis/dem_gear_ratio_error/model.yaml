@@ -12,6 +12,6 @@ mocap:
   seed: 0
 effects:
   gear_ratio_error:
-    ratio_scale: 1.1251262326160796
+    ratio_scale: 1.2550512785727377
 plugins: []
 seeds: 4
