@@ -169,6 +169,87 @@ def _steady_fields(npz: Path, row: dict, doc: dict) -> dict:
                           SteadyParams(**doc["config"]["run"]["steady"]))[1]
 
 
+def sweep_sections(rows: list[dict], out: Path, plt) -> list[str]:
+    """The report's sections of the rpm sweeps and low-gravity runs (``out/runs``): the run table,
+    the Earth fits beside the paper's and ``velocity_vs_rpm.png``, the scaling-law percentages."""
+    text: list[str] = []
+    paper = load_paper_reference()
+    earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
+    lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
+             "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]
+    for r in rows:
+        if not r["steady_reached"]:
+            lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
+                         f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
+                         f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
+            continue
+        lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
+                     f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
+                     f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
+    text += ["## Runs", "", *lines, ""]
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    fits = {}
+    text += ["## Earth: velocity vs rpm and vs no-slip velocity (slopes with intercept)", "",
+             "| screw | runs | slope [(mm/s)/rpm] | R^2 | paper experiment | V vs V_ns slope | paper simulation |",
+             "|---|---|---|---|---|---|---|"]
+    for k, screw in enumerate(("P4", "P6", "P8")):
+        rs = sorted((r for r in earth if r["screw"] == screw), key=lambda r: r["rpm"])
+        if not rs:
+            continue
+        rpm = np.array([r["rpm"] for r in rs])
+        v = np.array([1e3 * r["steady_velocity_m_s"] for r in rs])
+        vns = np.array([1e3 * r["no_slip_velocity_m_s"] for r in rs])
+        f, fs = fit_line(rpm, v), fit_line(vns, v)
+        fits[screw] = (f, rpm, np.array([r["steady_power_w"] for r in rs]))
+        exp = paper["earth_results"]["experiment_velocity_slope_mm_s_per_rpm"][screw] if paper else math.nan
+        sim = paper["earth_results"]["simulation_slip_slope"][screw] if paper else math.nan
+        text.append(f"| {screw} | {len(rs)} | {f.slope:.3f} | {f.r_squared:.4f} | {exp:.3f} | {fs.slope:.3f} | {sim:.3f} |")
+        c = f"C{k}"
+        ax[0].plot(rpm, v, "o", color=c, label=f"{screw} (slope {f.slope:.3f})")
+        grid = np.linspace(0, 125, 2)
+        if f.n >= 2:
+            ax[0].plot(grid, f(grid), "-", color=c, lw=0.8)
+        ax[0].plot(grid, exp * grid, ":", color=c, lw=1.2, label=f"{screw} paper experiment ({exp:.3f})")
+        ax[1].plot(vns, v, "o", color=c, label=f"{screw} (slope {fs.slope:.3f})")
+    if paper:
+        g = np.linspace(0, 170, 2)
+        ax[1].plot(g, paper["earth_results"]["experiment_slip_slope_all"] * g, "k:", label="paper experiment (0.657)")
+        ax[1].plot(g, paper["earth_results"]["simulation_slip_slope_all"] * g, "k--", label="paper EDEM (0.761)")
+    ax[1].plot([0, 170], [0, 170], color="0.7", lw=0.8, label="no slip")
+    ax[0].set_xlabel("screw speed [rpm]")
+    ax[0].set_ylabel("craft velocity [mm/s]")
+    ax[1].set_xlabel("no-slip velocity pitch x rev/s [mm/s]")
+    ax[1].set_ylabel("craft velocity [mm/s]")
+    for a in ax:
+        a.legend(fontsize=7)
+        a.grid(alpha=0.3)
+    fig.suptitle("Earth gravity: this model (points, solid fits) beside the paper (dotted, dashed)")
+    fig.tight_layout()
+    fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
+    plt.close(fig)
+    low = [r for r in rows if r["gravity_m_s2"] < GRAVITY_PRESETS_M_S2["earth"] - 1e-6]
+    if low:
+        text += ["", "## Low gravity: percent of the scaling-law prediction", "",
+                 "| screw | gravity | rpm | Earth-equivalent rpm | V % of prediction | P % of prediction | paper V % | paper P % |",
+                 "|---|---|---|---|---|---|---|---|"]
+        for r in low:
+            q = gravity_ratio(r["gravity_m_s2"])
+            if r["screw"] not in fits:
+                continue
+            f, rpm, power = fits[r["screw"]]
+            v_pred = predicted_velocity(f, r["rpm"], q) * 1e-3  # fit is in mm/s
+            p_pred = predicted_power_w(rpm, power, r["rpm"], q)
+            name = next((k for k, v in GRAVITY_PRESETS_M_S2.items() if abs(v - r["gravity_m_s2"]) < 1e-9), "")
+            pv = pp = "-"
+            if paper and name in paper["gravity_scaling"] and r["rpm"] in paper["gravity_scaling"][name]["rpm"]:
+                i = paper["gravity_scaling"][name]["rpm"].index(r["rpm"])
+                pv = f"{paper['gravity_scaling'][name]['velocity_percent_of_prediction'][i]:.1f}"
+                pp = f"{paper['gravity_scaling'][name]['power_percent_of_prediction'][i]:.1f}"
+            text.append(f"| {r['screw']} | {name or r['gravity_m_s2']} | {r['rpm']:g} | {r['rpm'] / math.sqrt(q):.1f} | "
+                        f"{100 * r['steady_velocity_m_s'] / v_pred:.1f} | {100 * r['steady_power_w'] / p_pred:.1f} | {pv} | {pp} |")
+    return text
+
+
 CHECKS = {  # sub-folder: (title, the level of a run, its label, unit scale, the reference level)
     "width": ("Bed-width check (wall effects): steady velocity against the widest bed",
               lambda r: r["config_bed"]["width_m"], "bed width [mm]", 1e3, max),
@@ -241,82 +322,7 @@ def report(out: Path) -> str:
     import matplotlib.pyplot as plt
 
     rows = load_summaries(out)
-    text: list[str] = []
-    if rows:  # a folder of checks only has no sweep
-        paper = load_paper_reference()
-        earth = [r for r in rows if abs(r["gravity_m_s2"] - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6 and r["steady_reached"]]
-        lines = ["| screw | rpm | gravity [m/s^2] | V [mm/s] | V no-slip [mm/s] | V/V_ns | power [W] | yaw drift [deg] "
-                 "| sinkage [mm] | wall s per sim s |", "|" + "---|" * 10]
-        for r in rows:
-            if not r["steady_reached"]:
-                lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | no steady state: {r['steady_note']} | "
-                             f"{1e3 * r['no_slip_velocity_m_s']:.2f} | - | - | {math.degrees(r['yaw_drift_rad']):.2f} | "
-                             f"{1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
-                continue
-            lines.append(f"| {r['screw']} | {r['rpm']:g} | {r['gravity_m_s2']:g} | {1e3 * r['steady_velocity_m_s']:.2f} | "
-                         f"{1e3 * r['no_slip_velocity_m_s']:.2f} | {r['travel_ratio']:.3f} | {r['steady_power_w']:.3f} | "
-                         f"{math.degrees(r['yaw_drift_rad']):.2f} | {1e3 * r['sinkage_m']:.1f} | {r['wall_s_per_sim_s']:.3g} |")
-        text += ["## Runs", "", *lines, ""]
-        fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
-        fits = {}
-        text += ["## Earth: velocity vs rpm and vs no-slip velocity (slopes with intercept)", "",
-                 "| screw | runs | slope [(mm/s)/rpm] | R^2 | paper experiment | V vs V_ns slope | paper simulation |",
-                 "|---|---|---|---|---|---|---|"]
-        for k, screw in enumerate(("P4", "P6", "P8")):
-            rs = sorted((r for r in earth if r["screw"] == screw), key=lambda r: r["rpm"])
-            if not rs:
-                continue
-            rpm = np.array([r["rpm"] for r in rs])
-            v = np.array([1e3 * r["steady_velocity_m_s"] for r in rs])
-            vns = np.array([1e3 * r["no_slip_velocity_m_s"] for r in rs])
-            f, fs = fit_line(rpm, v), fit_line(vns, v)
-            fits[screw] = (f, rpm, np.array([r["steady_power_w"] for r in rs]))
-            exp = paper["earth_results"]["experiment_velocity_slope_mm_s_per_rpm"][screw] if paper else math.nan
-            sim = paper["earth_results"]["simulation_slip_slope"][screw] if paper else math.nan
-            text.append(f"| {screw} | {len(rs)} | {f.slope:.3f} | {f.r_squared:.4f} | {exp:.3f} | {fs.slope:.3f} | {sim:.3f} |")
-            c = f"C{k}"
-            ax[0].plot(rpm, v, "o", color=c, label=f"{screw} (slope {f.slope:.3f})")
-            grid = np.linspace(0, 125, 2)
-            if f.n >= 2:
-                ax[0].plot(grid, f(grid), "-", color=c, lw=0.8)
-            ax[0].plot(grid, exp * grid, ":", color=c, lw=1.2, label=f"{screw} paper experiment ({exp:.3f})")
-            ax[1].plot(vns, v, "o", color=c, label=f"{screw} (slope {fs.slope:.3f})")
-        if paper:
-            g = np.linspace(0, 170, 2)
-            ax[1].plot(g, paper["earth_results"]["experiment_slip_slope_all"] * g, "k:", label="paper experiment (0.657)")
-            ax[1].plot(g, paper["earth_results"]["simulation_slip_slope_all"] * g, "k--", label="paper EDEM (0.761)")
-        ax[1].plot([0, 170], [0, 170], color="0.7", lw=0.8, label="no slip")
-        ax[0].set_xlabel("screw speed [rpm]")
-        ax[0].set_ylabel("craft velocity [mm/s]")
-        ax[1].set_xlabel("no-slip velocity pitch x rev/s [mm/s]")
-        ax[1].set_ylabel("craft velocity [mm/s]")
-        for a in ax:
-            a.legend(fontsize=7)
-            a.grid(alpha=0.3)
-        fig.suptitle("Earth gravity: this model (points, solid fits) beside the paper (dotted, dashed)")
-        fig.tight_layout()
-        fig.savefig(out / "velocity_vs_rpm.png", dpi=110)
-        plt.close(fig)
-        low = [r for r in rows if r["gravity_m_s2"] < GRAVITY_PRESETS_M_S2["earth"] - 1e-6]
-        if low:
-            text += ["", "## Low gravity: percent of the scaling-law prediction", "",
-                     "| screw | gravity | rpm | Earth-equivalent rpm | V % of prediction | P % of prediction | paper V % | paper P % |",
-                     "|---|---|---|---|---|---|---|---|"]
-            for r in low:
-                q = gravity_ratio(r["gravity_m_s2"])
-                if r["screw"] not in fits:
-                    continue
-                f, rpm, power = fits[r["screw"]]
-                v_pred = predicted_velocity(f, r["rpm"], q) * 1e-3  # fit is in mm/s
-                p_pred = predicted_power_w(rpm, power, r["rpm"], q)
-                name = next((k for k, v in GRAVITY_PRESETS_M_S2.items() if abs(v - r["gravity_m_s2"]) < 1e-9), "")
-                pv = pp = "-"
-                if paper and name in paper["gravity_scaling"] and r["rpm"] in paper["gravity_scaling"][name]["rpm"]:
-                    i = paper["gravity_scaling"][name]["rpm"].index(r["rpm"])
-                    pv = f"{paper['gravity_scaling'][name]['velocity_percent_of_prediction'][i]:.1f}"
-                    pp = f"{paper['gravity_scaling'][name]['power_percent_of_prediction'][i]:.1f}"
-                text.append(f"| {r['screw']} | {name or r['gravity_m_s2']} | {r['rpm']:g} | {r['rpm'] / math.sqrt(q):.1f} | "
-                            f"{100 * r['steady_velocity_m_s'] / v_pred:.1f} | {100 * r['steady_power_w'] / p_pred:.1f} | {pv} | {pp} |")
+    text = sweep_sections(rows, out, plt) if rows else []  # a folder of checks only has no sweep
     text += check_sections(out, plt)
     md = "\n".join(text) + "\n"
     (out / "report.md").write_text(md)
