@@ -142,8 +142,8 @@ def level_effects(values: dict[float, dict[int, float]], reference: float, toler
         elif len(own) > 1 and len(ref) > 1:
             n = min(len(own), len(ref))
             diff, se = (mean - ref_mean) / ref_mean, math.hypot(sem, ref_sem) / abs(ref_mean)
-            a, b = sem ** 2, ref_sem ** 2
-            dof = (a + b) ** 2 / (a ** 2 / (len(own) - 1) + b ** 2 / (len(ref) - 1)) if a + b > 0 else n - 1
+            va, vb = sem ** 2, ref_sem ** 2  # Welch-Satterthwaite
+            dof = (va + vb) ** 2 / (va ** 2 / (len(own) - 1) + vb ** 2 / (len(ref) - 1)) if va + vb > 0 else n - 1
         else:
             continue
         half = float(stats.t.ppf(0.5 + confidence / 2, max(dof, 1)) * se)
@@ -154,8 +154,7 @@ def level_effects(values: dict[float, dict[int, float]], reference: float, toler
         if verdict == "unresolved" and abs(diff) < tolerance and half > 0:
             needed = math.ceil(n * (half / (tolerance - abs(diff))) ** 2)
         row.update(paired=len(shared) >= 3, shared=len(shared), pair_correlation=r_pairs, difference=diff,
-                   difference_sem=se,
-                   interval=(lo, hi), verdict=verdict, beds_needed=needed)
+                   difference_sem=se, interval=(lo, hi), verdict=verdict, beds_needed=needed)
     return out
 
 
