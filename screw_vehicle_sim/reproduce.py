@@ -29,6 +29,7 @@ import numpy as np
 from .analysis.pipeline import load_paper_reference
 from .analysis.scaling import fit_line, gravity_ratio, predicted_power_w, predicted_velocity
 from .analysis.steady import SteadyParams
+from .campaigns import scaled_duration_s
 from .dem.params import GRAVITY_PRESETS_M_S2
 from .runs import format_summary, load_run_config, parse_gravity, run, steady_figures
 
@@ -65,8 +66,7 @@ def run_cases(config_name: str, cases: list[str], out: Path) -> None:
             log.info("%s: done already (%s)", text, target)
             continue
         cfg = base.with_overrides(screw=screw, rpm=rpm, gravity=gravity)
-        cfg = cfg.with_overrides(duration_s=base.run.duration_s * math.sqrt(GRAVITY_PRESETS_M_S2["earth"]
-                                                                            / cfg.run.gravity_m_s2))
+        cfg = cfg.with_overrides(duration_s=scaled_duration_s(base.run.duration_s, cfg.run.gravity_m_s2))
         result = run(cfg)
         result.save(target)
         print(format_summary(result.summary), flush=True)
@@ -79,7 +79,7 @@ def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, 
     and skipped when there already (an interrupted check resumes: a folder is one study, so a
     study at another ``duration_s`` than the configuration's needs its own); ``workers``
     processes."""
-    from .campaigns import config_at, scaled_duration_s
+    from .campaigns import config_at
 
     base = load_run_config(config_name)
     screw, rpm, gravity = parse_case(case)
