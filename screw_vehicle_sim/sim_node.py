@@ -517,6 +517,22 @@ def _default_params_args(args: list[str]) -> list[str]:
     return args + ["--ros-args"] + extra
 
 
+def spin_until_done(executor, node: SimNode) -> None:
+    """Spin until the run is done or a signal has shut the node's context down.
+
+    rclpy's SIGINT / SIGTERM handler shuts the context down between any two lines of the
+    executor: after the loop's check, ``spin_once`` fails with whatever it was creating at the
+    time (an ``RCLError`` for its timeout timer or wait set, an ``ExternalShutdownException``
+    after the wait). Either is a clean stop, not an error: the caller closes the recording."""
+    while node.context.ok() and not node.done:
+        try:
+            executor.spin_once(timeout_sec=0.05)
+        except (ExternalShutdownException, RuntimeError):  # RCLError is a RuntimeError
+            if node.context.ok():
+                raise
+            return
+
+
 def main(args=None) -> int:
     import logging
 
@@ -529,8 +545,7 @@ def main(args=None) -> int:
         node = SimNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not node.done:
-            executor.spin_once(timeout_sec=0.05)
+        spin_until_done(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as err:

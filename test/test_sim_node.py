@@ -343,10 +343,44 @@ def test_sigint_and_sigterm_shut_down_cleanly_with_a_complete_file(tmp_path, sig
     proc = _node_process(path)
     _wait_for_data(path, proc, min_bytes=5_000)
     proc.send_signal(sig)
-    assert proc.wait(timeout=20) == 0
+    code = proc.wait(timeout=20)
+    assert code == 0, proc.stdout.read().decode()[-4000:]
     with open(path, "rb") as f:
         stats = make_reader(f).get_summary().statistics
     assert stats.message_count > 100
+
+
+def test_a_signal_that_shuts_the_context_down_mid_spin_ends_the_run_cleanly(tmp_path):
+    """rclpy's signal handler may shut the context down after the spin loop's check: the next
+    spin_once then fails creating its timeout timer (RCLError). That is a stop, not a crash
+    (CI once saw exit code 1 after SIGTERM); the recording still closes complete."""
+    from mcap.reader import make_reader
+
+    from screw_vehicle_sim.sim_node import spin_until_done
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = SimNode(context=context, parameter_overrides=[Parameter("simulation", value="stand"),
+                                                         Parameter("record_path", value=str(tmp_path / "r.mcap"))])
+
+    class SignalledExecutor(SingleThreadedExecutor):
+        """Takes the signal after the loop's check, right before its 20th spin."""
+        spins = 0
+
+        def spin_once(self, timeout_sec=None):
+            self.spins += 1
+            if self.spins == 20:
+                context.shutdown()  # what rclpy's handler does, at the worst moment
+            super().spin_once(timeout_sec=timeout_sec)
+
+    executor = SignalledExecutor(context=context)
+    executor.add_node(node)
+    spin_until_done(executor, node)  # returns: a clean stop
+    assert executor.spins == 20
+    node.close()
+    node.destroy_node()
+    with open(tmp_path / "r.mcap", "rb") as f:
+        assert make_reader(f).get_summary().statistics.message_count > 10
 
 
 def test_invalid_parameters_are_refused_naming_the_field_and_the_range(ctx, tmp_path):
@@ -423,7 +457,11 @@ def test_the_interface_table_lists_every_topic_with_its_type():
 def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, tmp_path):
     """The node on the fast terrain (run_rft), paced to wall time: once it has caught up with
     its start (compilation), it keeps within 10 % of real time over 3 s, and the craft,
-    commanded to 60 rpm, drives forward on its ground truth."""
+    commanded to 60 rpm, drives forward on its ground truth.
+
+    The velocity is taken over simulated 1-3.5 s whatever the wall clock did: on this terrain the
+    craft pitches back as it goes and rears over after some 6 s (docs/rft.md), and a slow machine
+    spends that long catching up with its start (CI once: 17 s)."""
     h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=True)
     try:
         end = time.monotonic() + 30.0
@@ -438,8 +476,8 @@ def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, t
         odom = h.got["ground_truth"]
         x = np.array([m.pose.pose.position.x for m in odom])
         t = np.array([_stamp_s(m) for m in odom])
-        late = t > t[-1] - 2.0
-        v = np.polyfit(t[late], x[late], 1)[0]
+        driving = (t > 1.0) & (t < 3.5)
+        v = np.polyfit(t[driving], x[driving], 1)[0]
         assert 0.2 * 0.06 < v < 0.06  # forward, slower than the no-slip 60 mm/s
     finally:
         h.close()
