@@ -46,6 +46,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, Int64MultiArray, MultiArrayDimension, UInt8MultiArray
 
+from .analysis.steady import SteadyParams, tilt_rad
 from .config import Params, config_dir, validate
 from .craft.assembly import build_craft
 from .craft_sim import CraftSample, CraftSimulation, StandSimulation, terrain_simulation
@@ -212,6 +213,12 @@ class SimNode(Node):
         self._diag = (time.monotonic(), 0, self.sim.time_s)
         self._last_log = time.monotonic()
         self._behind_warned = False
+        # tipping: the tilt of the craft's up axis from its start attitude, against the limit the
+        # analysis uses (run.steady.max_tilt_rad), as a level sensor on the real craft would tell
+        self._start_orientation = self.sim.sample().orientation
+        self._max_tilt_rad = (self.run_config.run.steady.max_tilt_rad if self.run_config is not None
+                              else SteadyParams().max_tilt_rad)
+        self._tipped_warned = False
         # as fast as the executor allows; each callback steps for at most a few ms so commands get in
         self.create_timer(0.0 if not p.real_time else 0.005, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
@@ -480,11 +487,19 @@ class SimNode(Node):
         rtf = (self.sim.time_s - sim0) / dt_wall
         self._diag = (now, self.steps, self.sim.time_s)
         behind = self.get_parameter("real_time").value and rtf < 0.95
-        status = DiagnosticStatus(level=DiagnosticStatus.WARN if behind else DiagnosticStatus.OK,
+        tilt = float(tilt_rad(np.stack([self._start_orientation, self.sim.sample().orientation]))[1])
+        tipped = tilt > self._max_tilt_rad
+        if tipped and not self._tipped_warned:
+            self._tipped_warned = True
+            self.get_logger().warning(f"the craft has tipped over: tilted {math.degrees(tilt):.0f} deg at "
+                                      f"t = {self.sim.time_s:.2f} s, beyond steady.max_tilt_rad = "
+                                      f"{self._max_tilt_rad:g} rad ({math.degrees(self._max_tilt_rad):.0f} deg)")
+        problems = [m for m, on in (("craft tipped over", tipped), ("behind real time", behind)) if on]
+        status = DiagnosticStatus(level=DiagnosticStatus.WARN if problems else DiagnosticStatus.OK,
                                   name="screw_vehicle_sim: simulation", hardware_id="screw_vehicle_sim",
-                                  message="behind real time" if behind else "running")
+                                  message="; ".join(problems) or "running")
         values = {"simulation": self.params.simulation, "sim_time_s": f"{self.sim.time_s:.6f}",
-                  "real_time_factor": f"{rtf:.4g}",
+                  "real_time_factor": f"{rtf:.4g}", "tilt_deg": f"{math.degrees(tilt):.1f}",
                   **({"lag_s": f"{self.lag_s:.3f}"} if self.get_parameter("real_time").value else {}),
                   "step_rate_hz": f"{(self.steps - steps0) / dt_wall:.4g}",
                   "step_s": f"{self.sim.interval_s:.4g}", "particles": str(self.sim.n_particles),

@@ -22,6 +22,7 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from screw_vehicle_sim.sim_node import SimNode  # noqa: E402
@@ -40,10 +41,11 @@ def ctx():
 class Harness:
     """The node plus a probe node that commands it and listens to every topic it publishes."""
 
-    def __init__(self, ctx, tmp_path, listen=None, **params):
-        """``listen``: the output roles the probe subscribes to (default: all)."""
+    def __init__(self, ctx, tmp_path, listen=None, built=None, **params):
+        """``listen``: the output roles the probe subscribes to (default: all); ``built``: a
+        simulation for the node to run instead of building its own."""
         params = {"simulation": "stand", "record_path": str(tmp_path / "run.mcap"), **params}
-        self.node = SimNode(context=ctx,
+        self.node = SimNode(built, context=ctx,
                             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.probe = rclpy.create_node("probe", context=ctx)
         self.got = defaultdict(list)
@@ -394,6 +396,38 @@ def test_invalid_parameters_are_refused_naming_the_field_and_the_range(ctx, tmp_
                           "simulation:=stand", "-p", "record:=false", "-p", "screw:=P5"],
                          capture_output=True, text=True, timeout=60, cwd=PACKAGE_ROOT)
     assert bad.returncode == 2 and "sim_node.screw" in bad.stderr
+
+
+def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, tmp_path):
+    """A level sensor's job: once the craft's up axis has turned beyond steady.max_tilt_rad
+    (0.7 rad, the analysis' limit) from its start, /diagnostics turns WARN with 'craft tipped
+    over' and the tilt. Tipped here by a pitching torque of 3 N m on the chassis (about 4x
+    the craft's weight x half its length: it rears over within a second)."""
+    from screw_vehicle_sim.craft_sim import terrain_simulation
+    from screw_vehicle_sim.runs import load_run_config
+
+    def rear_up(model):
+        def load(state, inertia):
+            q = np.zeros(6 + len(inertia.rotors))
+            q[4] = -3.0 if state.time_s > 1.0 else 0.0  # about the world y axis: nose up [N m]
+            return q
+        return load
+
+    sim = terrain_simulation(load_run_config("run_rft"), external_load=rear_up)
+    h = Harness(ctx, tmp_path, listen=("diagnostics",), built=sim, simulation="bed", record=False,
+                diagnostics_period_s=0.05)
+    try:
+        h.run_until(3.0, command=(60.0, 60.0))
+        h.drain()
+        diag = [(_stamp_s(m), m.status[0]) for m in h.got["diagnostics"]]
+        tilt = {t: float({kv.key: kv.value for kv in st.values}["tilt_deg"]) for t, st in diag}
+        before = [st for t, st in diag if t < 1.0]
+        tipped = [(t, st) for t, st in diag if "craft tipped over" in st.message]
+        assert before and all(st.level == DiagnosticStatus.OK and tilt[t] < 5.0 for t, st in diag if t < 1.0)
+        assert tipped and all(st.level == DiagnosticStatus.WARN for _, st in tipped)
+        assert 1.0 < tipped[0][0] < 3.0 and tilt[tipped[0][0]] > math.degrees(0.7)
+    finally:
+        h.close()
 
 
 def test_structural_parameters_are_read_only_and_pacing_can_change(ctx, tmp_path):
