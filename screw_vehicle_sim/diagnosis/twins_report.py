@@ -87,21 +87,24 @@ def rft_twins(out: Path, predictor: Predictor) -> list[str]:
     return rows
 
 
-def dem_twin(out: Path, predictor: Predictor, duration_s: float, trials: int, seeds: int) -> list[str]:
+def dem_twin(predictor: Predictor, duration_s: float, trials: int, seeds: int, conditions=DEM_CONDITIONS,
+             hidden: dict = DEM_HIDDEN, candidates=DEM_CANDIDATES):
+    """The twin on the DEM backend: measurements of ``model_dem`` with the ``hidden`` effect at
+    ``conditions`` (``trials`` each), diagnosed with ``candidates`` (the top two fitted for real:
+    on a stochastic model the screening's two-point quadratic has ranked wrong, docs/diagnosis.md).
+    Returns (improve's steps, the truth's own chi2_red, the model spec, the table row)."""
     base = load_model_spec("model_dem")
     spec = type(base).model_validate(base.model_dump() | {"duration_s": duration_s, "seeds": seeds})
     model = Model.from_spec(spec)
     t0, runs0 = time.perf_counter(), predictor.runs_done
-    truth = model.with_effects(DEM_HIDDEN)
-    meas = twin_measurements(truth, DEM_CONDITIONS, predictor, trials=trials, seed=1)
-    steps = improve(model, meas, predictor, max_effects=1, candidates=DEM_CANDIDATES, top=2, final_diagnosis=False)
+    truth = model.with_effects(hidden)
+    meas = twin_measurements(truth, conditions, predictor, trials=trials, seed=1)
+    steps = improve(model, meas, predictor, max_effects=1, candidates=list(candidates), top=2, final_diagnosis=False)
     floor = compare(truth, meas, predictor).chi2_red
-    hidden = next(iter(DEM_HIDDEN))
-    write_report(steps, out / f"dem_{hidden}", spec, title=f"Twin on the DEM: hidden {hidden}")
-    label = f"{hidden}, DEM ({duration_s:g} s runs, {trials} trials, {seeds} beds a prediction)"
-    rows = HEADER + [twin_row(label, DEM_HIDDEN, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0)]
-    print(rows[-1], flush=True)
-    return rows
+    label = (f"{next(iter(hidden))}, DEM ({len(conditions)} conditions, {duration_s:g} s runs, {trials} trials, "
+             f"{seeds} beds a prediction)")
+    row = twin_row(label, hidden, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0)
+    return steps, floor, spec, row
 
 
 def main(argv=None) -> int:
@@ -120,7 +123,11 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
         if args.dem:
-            rows, name = dem_twin(out, predictor, args.duration, args.trials, args.seeds), "dem_twin.md"
+            steps, _, spec, row = dem_twin(predictor, args.duration, args.trials, args.seeds)
+            hidden = next(iter(DEM_HIDDEN))
+            write_report(steps, out / f"dem_{hidden}", spec, title=f"Twin on the DEM: hidden {hidden}")
+            print(row, flush=True)
+            rows, name = HEADER + [row], "dem_twin.md"
         else:
             rows, name = rft_twins(out, predictor), "twins.md"
     (out / name).write_text("\n".join(rows) + "\n")
