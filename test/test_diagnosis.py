@@ -265,10 +265,9 @@ def test_on_the_dem_a_hidden_gear_ratio_error_is_found_fitted_and_the_error_fall
     (3.34 -> 1.44 RMS z), not 70 %: four conditions hold out two at a time (fitted on the other
     two), and with 3 trials the baseline's held-out misfit is only 3.3 RMS z (the shipped twin's,
     6 conditions and 5 trials: 4.9, falling 84 %), so the noise a right fit leaves weighs more.
-    So this asserts a 50 % fall. With 2 beds a
-    prediction (140 runs) the pick was right and the interval held the truth, but each parameter
-    value is another realisation of the beds: chi2_red stayed at 5.3 against the truth's 1.6,
-    not accepted."""
+    So this asserts a 50 % fall. With 2 beds a prediction (140 runs) the pick was right and the
+    interval held the truth, but each parameter value is another realisation of the beds:
+    chi2_red stayed at 5.3 against the truth's 1.6, not accepted."""
     from screw_vehicle_sim.diagnosis.twins_report import dem_twin
 
     conditions = [{"screw": s, "rpm": r, "gravity": "earth"} for s in ("P6", "P8") for r in (75.0, 90.0)]

@@ -19,10 +19,10 @@ import pytest
 import yaml
 
 rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from screw_vehicle_sim.sim_node import SimNode  # noqa: E402
@@ -401,8 +401,8 @@ def test_invalid_parameters_are_refused_naming_the_field_and_the_range(ctx, tmp_
 def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, tmp_path):
     """A level sensor's job: once the craft's up axis has turned beyond steady.max_tilt_rad
     (0.7 rad, the analysis' limit) from its start, /diagnostics turns WARN with 'craft tipped
-    over' and the tilt. Tipped here by a pitching torque of 3 N m on the chassis (about 4x
-    the craft's weight x half its length: it rears over within a second)."""
+    over' and the tilt. Tipped here by a nose-up torque of 3 N m on the chassis from 1 s on
+    (some 8x the craft's weight times half its length, 0.35 N m: it rears over within a second)."""
     from screw_vehicle_sim.craft_sim import terrain_simulation
     from screw_vehicle_sim.runs import load_run_config
 
@@ -495,8 +495,8 @@ def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, t
 
     The velocity is taken over simulated 1-3.5 s whatever the wall clock did: on run_rft's
     plate-calibrated medium the craft pitches back as it goes and rears over after some 6 s
-    (docs/rft.md), and a slow machine
-    spends that long catching up with its start (CI once: 17 s)."""
+    (docs/rft.md), and a slow machine spends that long catching up with its start (CI once:
+    17 s)."""
     h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=True)
     try:
         end = time.monotonic() + 30.0
