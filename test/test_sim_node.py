@@ -116,6 +116,9 @@ def test_60_rpm_gives_cpr_ticks_per_second_and_the_clock_follows(ctx, tmp_path):
     try:
         h.run_until(3.0, command=(60.0, 60.0))
         h.drain()
+        # the stand runs ahead of wall time at 1 kHz of /clock: on a loaded machine the last few
+        # hundred can still be in flight after the drain's quiet spell (CI once: up to 2.709 of 3.032 s)
+        h.spin_until(lambda: bool(h.got["clock"]) and _clock_s(h.got["clock"][-1]) >= h.t - 1e-9)
         cpr = h.node.counts_per_rev
         js = h.got["joint_states"]
         t = np.array([_stamp_s(m) for m in js])
