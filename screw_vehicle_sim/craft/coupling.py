@@ -24,7 +24,9 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from ..dem.integrate import cross3, quat_matrix, quat_multiply
+from numba import njit
+
+from ..dem.integrate import quat_matrix, rotation_matrix
 from ..dem.mesh import MeshBody, MeshGeometry
 from ..dem.simulation import DemSimulation
 from . import rigid_body as rb
@@ -44,15 +46,53 @@ class CraftPart:
     orientation: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
+@dataclass(frozen=True)
+class PartFrames:
+    """Where parts sit on the craft, as ``rigid_body.frames`` takes them."""
+
+    rotor_of: np.ndarray  # (n,) rotor index, -1 on the chassis
+    offset_m: np.ndarray  # (n, 3)
+    orientation: np.ndarray  # (n, 4)
+
+    @classmethod
+    def of(cls, parts) -> "PartFrames":
+        n = len(parts)
+        return cls(np.array([-1 if p.rotor is None else p.rotor for p in parts], np.int64),
+                   np.array([p.position_m for p in parts], float).reshape(n, 3),
+                   np.array([p.orientation for p in parts], float).reshape(n, 4))
+
+    def poses(self, state: rb.CraftState, inertia: rb.CraftInertia):
+        """World (positions, orientations, velocities, angular velocities) of the parts' mesh frames."""
+        return rb.frame_poses(state, inertia, self.rotor_of, self.offset_m, self.orientation)
+
+
 def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
     """World (position, orientation, velocity, angular velocity) of a part's mesh frame."""
-    if part.rotor is None:
-        frame_x, frame_q, frame_v, frame_w = state.x, state.q, state.v, state.omega
-    else:
-        frame_x, frame_q, frame_v, frame_w = rb.joint_pose(state, inertia, part.rotor)
-    arm = quat_matrix(frame_q) @ np.asarray(part.position_m, float)
-    return (frame_x + arm, quat_multiply(frame_q, part.orientation), frame_v + cross3(frame_w, arm),
-            np.asarray(frame_w, float).copy())
+    return tuple(a[0] for a in PartFrames.of([part]).poses(state, inertia))
+
+
+@njit(cache=True)
+def generalised_forces(wrench, arms, R, rotor_of, axes_body):
+    """(6 + k,) generalised forces of per-mesh wrenches (n, 6) (force, torque about the mesh's
+    position; ``arms``: those positions from the centre of mass): force, torque about the
+    centre of mass, axial torque on each rotor (= T^T w summed over the meshes; a rotor mesh's
+    position is on its axis, so its force has no axial moment there)."""
+    k = axes_body.shape[0]
+    q = np.zeros(6 + k)
+    for i in range(wrench.shape[0]):
+        fx, fy, fz = wrench[i, 0], wrench[i, 1], wrench[i, 2]
+        rx, ry, rz = arms[i, 0], arms[i, 1], arms[i, 2]
+        q[0] += fx
+        q[1] += fy
+        q[2] += fz
+        q[3] += wrench[i, 3] + ry * fz - rz * fy
+        q[4] += wrench[i, 4] + rz * fx - rx * fz
+        q[5] += wrench[i, 5] + rx * fy - ry * fx
+        r = rotor_of[i]
+        if r >= 0:
+            a = R @ axes_body[r]
+            q[6 + r] += wrench[i, 3] * a[0] + wrench[i, 4] * a[1] + wrench[i, 5] * a[2]
+    return q
 
 
 @dataclass
@@ -90,16 +130,11 @@ class DemTerrain:
         self.gravity = dem.gravity
 
     def advance(self, meshes):
-        total = np.zeros((len(meshes), 6))
-        moment = np.zeros((len(meshes), 3))  # sum of position x force over the steps
-        for _ in range(self.coupling_steps):
-            self.dem.step(1)
-            w = self.dem.mesh_wrench  # force, torque about each mesh's position now
-            total += w
-            moment += np.cross(np.array([m.position for m in meshes]).reshape(-1, 3), w[:, :3])
-        # torques about the positions the meshes have moved to: sum (p_k - p_end) x F_k
-        end = np.array([m.position for m in meshes]).reshape(-1, 3)
-        total[:, 3:] += moment - np.cross(end, total[:, :3])
+        self.dem.step(self.coupling_steps)
+        # torques about the positions the meshes have moved to: sum (T_k + p_k x F_k) - p_end x sum F_k
+        total = self.dem.mesh_wrench_sum.copy()
+        end = self.dem.mesh_pos
+        total[:, 3:] -= np.cross(end, total[:, :3])
         return TerrainLoad(total / self.coupling_steps)
 
 
@@ -134,13 +169,13 @@ class CoupledCraft:
         self.external_load = external_load
         self.meshes = [MeshBody(p.geometry, p.material, mass_kg=inertia.mass_kg, kinematic=True)
                        for p in self.parts]
+        self.frames = PartFrames.of(self.parts)
         self._place_meshes()
         self.terrain = terrain_factory(self.meshes)
         self.last_wrench = np.zeros(6)
         self.last_part_force = np.zeros((len(self.parts), 3))  # mean terrain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
         self.last_motor_torque = np.zeros(len(inertia.rotors))
-        self._rotor_of = np.array([-1 if p.rotor is None else p.rotor for p in self.parts])
         self._implicit = None  # (C, (M + h C)^-1) while the terrain's damping matrix stands
 
     @property
@@ -148,9 +183,9 @@ class CoupledCraft:
         return self.terrain.interval_s
 
     def _place_meshes(self):
-        for part, mesh in zip(self.parts, self.meshes):
-            mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = \
-                part_pose(part, self.state, self.inertia)
+        # rows of arrays made anew each interval: no mesh shares its pose arrays with another
+        for mesh, *pose in zip(self.meshes, *self.frames.poses(self.state, self.inertia)):
+            mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = pose
 
     def _twist_maps(self) -> np.ndarray:
         """(n_parts, 6, 6 + k): each mesh's twist (velocity at its position, angular velocity)
@@ -168,18 +203,10 @@ class CoupledCraft:
         return T
 
     def _generalised(self, wrench) -> np.ndarray:
-        """(6 + k,) generalised forces of per-mesh wrenches: force, torque about the centre of
-        mass, axial torque on each rotor (= T^T w summed over the meshes, without building T)."""
-        arms = np.array([m.position for m in self.meshes]) - self.state.x
-        q = np.zeros(6 + len(self.inertia.rotors))
-        q[:3] = wrench[:, :3].sum(axis=0)
-        q[3:6] = (wrench[:, 3:] + np.cross(arms, wrench[:, :3])).sum(axis=0)
-        if q.shape[0] > 6:
-            R = quat_matrix(self.state.q)
-            for i in np.flatnonzero(self._rotor_of >= 0):  # a rotor mesh's position is on its axis
-                k = self._rotor_of[i]
-                q[6 + k] += wrench[i, 3:] @ (R @ np.asarray(self.inertia.rotors[k].axis, float))
-        return q
+        """(6 + k,) generalised forces of per-mesh wrenches (``generalised_forces``)."""
+        arms = np.array([m.position for m in self.meshes]).reshape(-1, 3) - self.state.x
+        return generalised_forces(np.asarray(wrench, float), arms, rotation_matrix(self.state.q),
+                                  self.frames.rotor_of, self.inertia.arrays.axes_body)
 
     def _terrain_load(self, motor, q_external):
         """One terrain interval: force, torque about the craft's centre of mass and the axial

@@ -27,11 +27,13 @@ orientation advanced by the mid-step angular velocity.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
+from numba import njit
 
-from ..dem.integrate import cross3, quat_advance, quat_matrix, quat_multiply
+from ..dem.integrate import quat_advance, quat_matrix, quat_product, rotation_matrix
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,25 @@ class CraftInertia:
             raise ValueError("craft inertia minus the rotors' axial inertia must be positive definite "
                              "(the chassis itself needs inertia about every axis)")
 
+    @cached_property
+    def arrays(self) -> "InertiaArrays":
+        """The kernels' view: body inertia, rotor axes and joint points (k, 3), J and J + G (k,)."""
+        k = len(self.rotors)
+        J = np.array([r.axial_inertia_kg_m2 for r in self.rotors], float)
+        return InertiaArrays(np.ascontiguousarray(self.inertia_body_kg_m2, float),
+                             np.array([r.axis for r in self.rotors], float).reshape(k, 3),
+                             np.array([r.position_m for r in self.rotors], float).reshape(k, 3),
+                             J, J + np.array([r.reflected_inertia_kg_m2 for r in self.rotors], float))
+
+
+@dataclass(frozen=True)
+class InertiaArrays:
+    inertia_body: np.ndarray  # (3, 3)
+    axes_body: np.ndarray  # (k, 3) unit rotor axes, body frame
+    joints_body: np.ndarray  # (k, 3) joint points, body frame, from the centre of mass
+    J: np.ndarray  # (k,) screws' axial inertia
+    JG: np.ndarray  # (k,) J + the reflected motor inertia
+
 
 @dataclass
 class CraftState:
@@ -79,27 +100,37 @@ class CraftState:
 
 
 def _axes_world(R, inertia: CraftInertia) -> np.ndarray:
-    return np.array([R @ np.asarray(r.axis, float) for r in inertia.rotors]).reshape(-1, 3)
+    return inertia.arrays.axes_body @ R.T
 
 
-def _rotor_inertias(inertia: CraftInertia):
-    J = np.array([r.axial_inertia_kg_m2 for r in inertia.rotors])
-    G = np.array([r.reflected_inertia_kg_m2 for r in inertia.rotors])
-    return J, J + G
+@njit(cache=True)
+def free_inertia(q, inertia_body, axes_body, J, JG):
+    """(I_w - sum c_k J_k a_k a_k^T, the world axes a (k, 3)): the inertia that omega sees once
+    the rotor momenta are given."""
+    R = rotation_matrix(q)
+    k = axes_body.shape[0]
+    a = np.zeros((k, 3))
+    for j in range(k):
+        for r in range(3):
+            a[j, r] = R[r, 0] * axes_body[j, 0] + R[r, 1] * axes_body[j, 1] + R[r, 2] * axes_body[j, 2]
+    RI = R @ inertia_body
+    free = RI @ R.T
+    for j in range(k):
+        c = J[j] * J[j] / JG[j]
+        for r in range(3):
+            for t in range(3):
+                free[r, t] -= c * a[j, r] * a[j, t]
+    return free, a
 
 
-def _free_inertia(R, a, inertia: CraftInertia):
-    """I_w - sum c_k J_k a_k a_k^T: the inertia that omega sees once rotor momenta are given."""
-    J, JG = _rotor_inertias(inertia)
-    I_w = R @ inertia.inertia_body_kg_m2 @ R.T
-    return I_w - ((J * J / JG)[:, None, None] * a[:, :, None] * a[:, None, :]).sum(axis=0)
-
-
-def _velocities(q, H, s, inertia: CraftInertia):
-    R = quat_matrix(q)
-    a = _axes_world(R, inertia)
-    J, JG = _rotor_inertias(inertia)
-    omega = np.linalg.solve(_free_inertia(R, a, inertia), H - ((J * s / JG)[:, None] * a).sum(axis=0))
+@njit(cache=True)
+def velocities(q, H, s, inertia_body, axes_body, J, JG):
+    """(omega (3,), phidot (k,)) from the momenta (module doc)."""
+    free, a = free_inertia(q, inertia_body, axes_body, J, JG)
+    rhs = H.copy()
+    for j in range(a.shape[0]):
+        rhs -= (J[j] * s[j] / JG[j]) * a[j]
+    omega = np.linalg.solve(free, rhs)
     phidot = (s - J * (a @ omega)) / JG
     return omega, phidot
 
@@ -113,12 +144,28 @@ def initial_state(inertia: CraftInertia, x, q=(1.0, 0.0, 0.0, 0.0), v=(0.0, 0.0,
     omega = np.asarray(omega, float)
     R = quat_matrix(q)
     a = _axes_world(R, inertia)
-    J, JG = _rotor_inertias(inertia)
+    J, JG = inertia.arrays.J, inertia.arrays.JG
     H = R @ inertia.inertia_body_kg_m2 @ R.T @ omega + (J * phidot) @ a
     s = J * (a @ omega) + JG * phidot
     st = CraftState(np.asarray(x, float).copy(), q, np.asarray(v, float).copy(), H, s, np.zeros(k))
     st.omega, st.phidot = omega.copy(), phidot.copy()
     return st
+
+
+@njit(cache=True)
+def _step(x, q, v, H, s, phi, dt, mass, force, torque, rotor_torque, motor_torque, gravity,
+          inertia_body, axes_body, J, JG):
+    H1 = H + dt * torque
+    s1 = s + dt * (motor_torque + rotor_torque)
+    v1 = v + dt * (force / mass + gravity)
+    omega0, _ = velocities(q, H1, s1, inertia_body, axes_body, J, JG)
+    q_mid = np.empty(4)
+    quat_advance(q, omega0[0], omega0[1], omega0[2], 0.5 * dt, q_mid)
+    omega_mid, phidot_mid = velocities(q_mid, H1, s1, inertia_body, axes_body, J, JG)
+    q1 = np.empty(4)
+    quat_advance(q, omega_mid[0], omega_mid[1], omega_mid[2], dt, q1)
+    omega1, phidot1 = velocities(q1, H1, s1, inertia_body, axes_body, J, JG)
+    return x + dt * v1, q1, v1, H1, s1, phi + dt * phidot_mid, omega1, phidot1
 
 
 def step(state: CraftState, inertia: CraftInertia, dt: float, force_n, torque_nm,
@@ -129,57 +176,81 @@ def step(state: CraftState, inertia: CraftInertia, dt: float, force_n, torque_nm
     the whole craft; rotor_torque_nm (k,): external torque on each rotor about its axis
     (part of torque_nm too); motor_torque_nm (k,): each motor's torque on its rotor.
     """
-    H = state.H + dt * np.asarray(torque_nm, float)
-    s = state.s + dt * (np.asarray(motor_torque_nm, float) + np.asarray(rotor_torque_nm, float))
-    v = state.v + dt * (np.asarray(force_n, float) / inertia.mass_kg + np.asarray(gravity_m_s2, float))
-    omega0, _ = _velocities(state.q, H, s, inertia)
-    q_mid = np.empty(4)
-    quat_advance(state.q, omega0[0], omega0[1], omega0[2], 0.5 * dt, q_mid)
-    omega_mid, phidot_mid = _velocities(q_mid, H, s, inertia)
-    q = np.empty(4)
-    quat_advance(state.q, omega_mid[0], omega_mid[1], omega_mid[2], dt, q)
-    new = replace(state, x=state.x + dt * v, q=q, v=v, H=H, s=s, phi=state.phi + dt * phidot_mid,
-                  time_s=state.time_s + dt)
-    new.omega, new.phidot = _velocities(q, H, s, inertia)
-    return new
+    ia = inertia.arrays
+    x, q, v, H, s, phi, omega, phidot = _step(
+        state.x, state.q, state.v, state.H, state.s, state.phi, float(dt), float(inertia.mass_kg),
+        np.asarray(force_n, float), np.asarray(torque_nm, float), np.asarray(rotor_torque_nm, float),
+        np.asarray(motor_torque_nm, float), np.asarray(gravity_m_s2, float),
+        ia.inertia_body, ia.axes_body, ia.J, ia.JG)
+    return CraftState(x, q, v, H, s, phi, state.time_s + dt, omega, phidot)
+
+
+@njit(cache=True)
+def frames(x, q, v, omega, phi, phidot, rotor_of, offset, orientation, axes_body, joints_body):
+    """World (positions (n, 3), orientations (n, 4), velocities (n, 3), angular velocities
+    (n, 3)) of n frames fixed to the chassis (``rotor_of[i] = -1``; ``offset[i]``,
+    ``orientation[i]`` relative to the centre of mass, body frame) or to rotor k (relative to
+    its joint frame: origin on the axis at the joint point, turned by phi_k about the axis)."""
+    n = rotor_of.shape[0]
+    R = rotation_matrix(q)
+    pos, quat = np.empty((n, 3)), np.empty((n, 4))
+    vel, ang = np.empty((n, 3)), np.empty((n, 3))
+    for i in range(n):
+        k = rotor_of[i]
+        if k < 0:
+            fx, fq, fv, fw = x, q, v, omega
+        else:
+            arm = R @ joints_body[k]
+            fx = x + arm
+            fv = v + np.cross(omega, arm)
+            half = 0.5 * phi[k]
+            spin = np.empty(4)
+            spin[0] = np.cos(half)
+            spin[1:] = np.sin(half) * axes_body[k]
+            fq = quat_product(q, spin)
+            fw = omega + phidot[k] * (R @ axes_body[k])
+        arm = rotation_matrix(fq) @ offset[i]
+        pos[i] = fx + arm
+        quat[i] = quat_product(fq, orientation[i])
+        vel[i] = fv + np.cross(fw, arm)
+        ang[i] = fw
+    return pos, quat, vel, ang
+
+
+def frame_poses(state: CraftState, inertia: CraftInertia, rotor_of, offset, orientation):
+    """``frames`` of a state: (positions, orientations, velocities, angular velocities), world."""
+    ia = inertia.arrays
+    return frames(state.x, state.q, state.v, state.omega, state.phi, state.phidot,
+                  np.asarray(rotor_of, np.int64), np.asarray(offset, float).reshape(-1, 3),
+                  np.asarray(orientation, float).reshape(-1, 4), ia.axes_body, ia.joints_body)
 
 
 def joint_pose(state: CraftState, inertia: CraftInertia, k: int):
     """World pose and twist of rotor k: (position of its joint point, orientation quaternion
     (chassis orientation turned by phi_k about the axis), velocity there, angular velocity)."""
-    r = inertia.rotors[k]
-    R = quat_matrix(state.q)
-    arm = R @ np.asarray(r.position_m, float)
-    pos = state.x + arm
-    vel = state.v + cross3(state.omega, arm)
-    axis_b = np.asarray(r.axis, float)
-    half = 0.5 * state.phi[k]
-    spin = np.concatenate([[np.cos(half)], np.sin(half) * axis_b])  # body-frame rotation about the axis
-    quat = quat_multiply(state.q, spin)
-    ang = state.omega + state.phidot[k] * (R @ axis_b)
-    return pos, quat, vel, ang
+    pos, quat, vel, ang = frame_poses(state, inertia, [k], np.zeros(3), [1.0, 0.0, 0.0, 0.0])
+    return pos[0], quat[0], vel[0], ang[0]
 
 
 def mass_matrix(state: CraftState, inertia: CraftInertia) -> np.ndarray:
     """The (6 + k) square matrix M of KE = 1/2 u^T M u in u = (v, omega, phidot) (module doc):
     M u = (momentum, H, s)."""
+    ia = inertia.arrays
     R = quat_matrix(state.q)
     a = _axes_world(R, inertia)
-    J, JG = _rotor_inertias(inertia)
-    k = len(J)
+    k = len(ia.J)
     M = np.zeros((6 + k, 6 + k))
     M[:3, :3] = inertia.mass_kg * np.eye(3)
-    M[3:6, 3:6] = R @ inertia.inertia_body_kg_m2 @ R.T
-    M[3:6, 6:] = (J[:, None] * a).T
-    M[6:, 3:6] = J[:, None] * a
-    M[6:, 6:] = np.diag(JG)
+    M[3:6, 3:6] = R @ ia.inertia_body @ R.T
+    M[3:6, 6:] = (ia.J[:, None] * a).T
+    M[6:, 3:6] = ia.J[:, None] * a
+    M[6:, 6:] = np.diag(ia.JG)
     return M
 
 
 def kinetic_energy(state: CraftState, inertia: CraftInertia) -> float:
     """Translational + chassis + rotor kinetic energy [J] (module docstring's KE)."""
-    R = quat_matrix(state.q)
-    free = _free_inertia(R, _axes_world(R, inertia), inertia)
-    _, JG = _rotor_inertias(inertia)
+    ia = inertia.arrays
+    free, _ = free_inertia(state.q, ia.inertia_body, ia.axes_body, ia.J, ia.JG)
     w = state.omega
-    return float(0.5 * inertia.mass_kg * state.v @ state.v + 0.5 * w @ free @ w + 0.5 * (state.s**2 / JG).sum())
+    return float(0.5 * inertia.mass_kg * state.v @ state.v + 0.5 * w @ free @ w + 0.5 * (state.s**2 / ia.JG).sum())

@@ -159,13 +159,20 @@ def place_elements(bx, bq, b_sphere, elem_start, e_offset, ex):
         _place_body_elements(b, bx, bq, b_sphere, elem_start, e_offset, ex)
 
 
+@njit(cache=True)
+def rotation_matrix(q) -> np.ndarray:
+    """Rotation matrix (3, 3) of the unit quaternion q = (w, x, y, z) (body -> world)."""
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    R = np.empty((3, 3))
+    R[0, 0], R[0, 1], R[0, 2] = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+    R[1, 0], R[1, 1], R[1, 2] = 2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)
+    R[2, 0], R[2, 1], R[2, 2] = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+    return R
+
+
 def quat_matrix(q) -> np.ndarray:
-    """Rotation matrix of the unit quaternion (w, x, y, z) (numpy, outside the kernels)."""
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    """``rotation_matrix`` of any sequence of four numbers (outside the kernels)."""
+    return rotation_matrix(np.asarray(q, float))
 
 
 def cross3(a, b) -> np.ndarray:
@@ -175,9 +182,19 @@ def cross3(a, b) -> np.ndarray:
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
+@njit(cache=True)
+def quat_product(a, b) -> np.ndarray:
+    """Hamilton product a * b (rotate by b, then by a) of two quaternion arrays."""
+    w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
+    w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
+    out = np.empty(4)
+    out[0] = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
+    out[1] = w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2
+    out[2] = w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2
+    out[3] = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
+    return out
+
+
 def quat_multiply(a, b) -> np.ndarray:
-    """Hamilton product a * b (rotate by b, then by a)."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    """``quat_product`` of any two sequences of four numbers (outside the kernels)."""
+    return quat_product(np.asarray(a, float), np.asarray(b, float))

@@ -24,12 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from ..errors import MeshError
 from .forces import contact_wrench
-from .integrate import quat_rotate
+from .integrate import quat_advance, quat_rotate
 from .neighbor import bin_by_cell, cell_index, grid_for, transpose_csr
 
 MAX_SLOTS = 6
@@ -198,6 +199,47 @@ def world_vertices(local, body_of_vertex, pos, quat, out):
 
 
 @njit(cache=True)
+def advance_kinematic(pos, quat, vel, omega, kinematic, dt):
+    """Move the kinematic meshes by one step at their velocity and angular velocity."""
+    out = np.empty(4)
+    for b in range(pos.shape[0]):
+        if not kinematic[b]:
+            continue
+        for d in range(3):
+            pos[b, d] = pos[b, d] + dt * vel[b, d]
+        quat_advance(quat[b], omega[b, 0], omega[b, 1], omega[b, 2], dt, out)
+        quat[b, :] = out
+
+
+@njit(cache=True)
+def pose_change(ref_pos, ref_quat, pos, quat):
+    """Each mesh's translation [m] and rotation angle [rad] since the reference pose."""
+    n = pos.shape[0]
+    shift, angle = np.empty(n), np.empty(n)
+    for b in range(n):
+        d0, d1, d2 = pos[b, 0] - ref_pos[b, 0], pos[b, 1] - ref_pos[b, 1], pos[b, 2] - ref_pos[b, 2]
+        shift[b] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        dq = abs(ref_quat[b, 0] * quat[b, 0] + ref_quat[b, 1] * quat[b, 1] + ref_quat[b, 2] * quat[b, 2]
+                 + ref_quat[b, 3] * quat[b, 3])
+        angle[b] = 2.0 * math.acos(min(1.0, dq))
+    return shift, angle
+
+
+@njit(cache=True)
+def add_wrench_about_origin(total, wrench, pos):
+    """total += (force, torque + position x force): a mesh's wrench (force, torque about its
+    position) moved to the world origin, so wrenches of successive steps add up."""
+    for b in range(wrench.shape[0]):
+        fx, fy, fz = wrench[b, 0], wrench[b, 1], wrench[b, 2]
+        total[b, 0] += fx
+        total[b, 1] += fy
+        total[b, 2] += fz
+        total[b, 3] += wrench[b, 3] + (pos[b, 1] * fz - pos[b, 2] * fy)
+        total[b, 4] += wrench[b, 4] + (pos[b, 2] * fx - pos[b, 0] * fz)
+        total[b, 5] += wrench[b, 5] + (pos[b, 0] * fy - pos[b, 1] * fx)
+
+
+@njit(cache=True)
 def face_normals(world, faces, out):
     """Unit outward normals of the triangles (counter-clockwise seen from outside)."""
     for t in range(faces.shape[0]):
@@ -273,17 +315,26 @@ def mesh_forces(ex, er, e_body, e_mat, bx, bv, bw, b_mass, b_inertia_min,
                 cand_start, cand_tri, active,
                 slot_key, slot_body, slot_hist, slot_normal, slot_force, slot_torque,
                 E_star, G_star, beta, mu_s, mu_r, dt, history_mode, clamp, roll_on_geometry,
-                ef, et):
+                ef, et, n_threads):
     """Add mesh contact forces to the elements in ``active``; store each contact's reaction
-    on its mesh body (force, torque about the body's reference point) in its slot."""
+    on its mesh body (force, torque about the body's reference point) in its slot.
+    ``n_threads``: ``numba.get_num_threads()`` now (the scratch rows; asked outside, so the
+    kernel stays cacheable)."""
     S = slot_key.shape[1]
+    # scratch rows per thread, not per element: eleven small allocations for each of a few
+    # thousand elements a step cost more than their contacts
+    nt = n_threads
+    s_tri, s_reg = np.empty((nt, MAX_LOCAL), np.int64), np.empty((nt, MAX_LOCAL), np.int64)
+    s_p, s_dist = np.empty((nt, MAX_LOCAL, 3)), np.empty((nt, MAX_LOCAL))
+    s_key, s_keep = np.empty((nt, MAX_LOCAL), np.int64), np.empty((nt, MAX_LOCAL), np.bool_)
+    s_new_key, s_new_body = np.empty((nt, S), np.int64), np.empty((nt, S), np.int64)
+    s_new_hist, s_new_normal = np.empty((nt, S, 3)), np.empty((nt, S, 3))
+    s_claimed = np.empty((nt, S), np.bool_)
     for a in prange(active.shape[0]):
         i = active[a]
+        tid = numba.get_thread_id()
         xi, yi, zi, ri = ex[i, 0], ex[i, 1], ex[i, 2], er[i]
-        ltri = np.empty(MAX_LOCAL, np.int64)
-        lreg = np.empty(MAX_LOCAL, np.int64)
-        lp = np.empty((MAX_LOCAL, 3))
-        ldist = np.empty(MAX_LOCAL)
+        ltri, lreg, lp, ldist = s_tri[tid], s_reg[tid], s_p[tid], s_dist[tid]
         nloc = 0
         for s in range(cand_start[i], cand_start[i + 1]):
             t = cand_tri[s]
@@ -300,8 +351,8 @@ def mesh_forces(ex, er, e_body, e_mat, bx, bv, bw, b_mass, b_inertia_min,
                 ldist[nloc] = math.sqrt(d2)
                 nloc += 1
         # --- one contact per physical feature (see module docstring)
-        key = np.empty(nloc, np.int64)
-        keep = np.zeros(nloc, np.bool_)
+        key, keep = s_key[tid], s_keep[tid]
+        keep[:nloc] = False
         for c in range(nloc):
             if lreg[c] == 0:
                 key[c] = ltri[c]
@@ -341,11 +392,13 @@ def mesh_forces(ex, er, e_body, e_mat, bx, bv, bw, b_mass, b_inertia_min,
                         break
                 keep[c] = ok
         # --- springs: same feature, else inherit one that just ended on the same body
-        new_key = np.full(S, -1, np.int64)
-        new_body = np.full(S, -1, np.int64)
-        new_hist = np.zeros((S, 3))
-        new_normal = np.zeros((S, 3))
-        claimed = np.zeros(S, np.bool_)
+        new_key, new_body, claimed = s_new_key[tid], s_new_body[tid], s_claimed[tid]
+        new_hist, new_normal = s_new_hist[tid], s_new_normal[tid]
+        new_key[:] = -1
+        new_body[:] = -1
+        new_hist[:] = 0.0
+        new_normal[:] = 0.0
+        claimed[:] = False
         ns = 0
         for c in range(nloc):
             if not keep[c] or ns >= S:

@@ -167,7 +167,11 @@ class DemSimulation:
         self._plane_arrays()
         self._mesh = _concat_meshes(self.meshes)
         self._mesh_reach = [m.geometry.bounding_radius() for m in self.meshes]
+        self._read_mesh_poses()
         self.mesh_wrench = np.zeros((len(self.meshes), 6))
+        # over the last ``step(n)``: the sum of each mesh's force and of its moment about the
+        # world origin (torque + position x force), (n_meshes, 6) (``craft.coupling.DemTerrain``)
+        self.mesh_wrench_sum = np.zeros((len(self.meshes), 6))
         self._face_normals = np.zeros((self._mesh.faces.shape[0], 3))
         self._allocate_element_state()
         if _restore is not None:
@@ -183,6 +187,7 @@ class DemSimulation:
         self._update_mesh_world()
         self._rebuild_mesh_candidates()
         self._forces()
+        self._write_mesh_poses()
 
     # ------------------------------------------------------------------ set-up helpers
     def _allocate_element_state(self):
@@ -212,22 +217,30 @@ class DemSimulation:
         self.plane_vel = np.array([pl.velocity for pl in self.planes], float).reshape(n, 3)
         self.plane_mat = np.array([pl.material for pl in self.planes], np.int64)
 
-    def _mesh_pose_arrays(self):
+    def _read_mesh_poses(self):
+        """Take the meshes' poses and velocities from their ``MeshBody`` (the caller may have
+        set them since the last step) into the arrays the kernels use."""
         n = len(self.meshes)
-        pos = np.array([m.position for m in self.meshes], float).reshape(n, 3)
-        quat = np.array([m.orientation for m in self.meshes], float).reshape(n, 4)
-        vel = np.array([m.velocity for m in self.meshes], float).reshape(n, 3)
-        w = np.array([m.angular_velocity for m in self.meshes], float).reshape(n, 3)
-        mass = np.array([m.mass_kg for m in self.meshes], float)
-        mat = np.array([m.material for m in self.meshes], np.int64)
-        return pos, quat, vel, w, mass, mat
+        self.mesh_pos = np.array([m.position for m in self.meshes], float).reshape(n, 3)
+        self.mesh_quat = np.array([m.orientation for m in self.meshes], float).reshape(n, 4)
+        self.mesh_vel = np.array([m.velocity for m in self.meshes], float).reshape(n, 3)
+        self.mesh_omega = np.array([m.angular_velocity for m in self.meshes], float).reshape(n, 3)
+        self.mesh_mass = np.array([m.mass_kg for m in self.meshes], float)
+        self.mesh_mat = np.array([m.material for m in self.meshes], np.int64)
+        self.mesh_kinematic = np.array([m.kinematic for m in self.meshes], bool)
+
+    def _write_mesh_poses(self):
+        """Hand the meshes' advanced poses and the particles' wrench on them back to each ``MeshBody``."""
+        for k, m in enumerate(self.meshes):
+            if m.kinematic:
+                m.position, m.orientation = self.mesh_pos[k].copy(), self.mesh_quat[k].copy()
+            m.force, m.torque = self.mesh_wrench[k, :3].copy(), self.mesh_wrench[k, 3:].copy()
 
     def _update_mesh_world(self):
         if not self.meshes:
             return
-        pos, quat, *_ = self._mesh_pose_arrays()
         m = self._mesh
-        meshmod.world_vertices(m.local, m.vertex_body, pos, quat, m.world)
+        meshmod.world_vertices(m.local, m.vertex_body, self.mesh_pos, self.mesh_quat, m.world)
         meshmod.face_normals(m.world, m.faces, self._face_normals)
 
     def _mesh_displacement(self, limit: float = math.inf) -> float:
@@ -237,20 +250,18 @@ class DemSimulation:
         rotation's own lever: the vertices' largest distance from its axis (a screw spinning
         about its axis moves its rim by its radius, not by its half-length's diagonal, so the
         candidates are rebuilt about half as often)."""
+        shift, angle = meshmod.pose_change(self._mesh_ref_pos, self._mesh_ref_quat, self.mesh_pos, self.mesh_quat)
         worst = 0.0
-        for m, (p0, q0), reach in zip(self.meshes, self._mesh_ref, self._mesh_reach):
-            dq = abs(float(np.dot(q0, m.orientation)))
-            angle = 2.0 * math.acos(min(1.0, dq))
-            d = m.position - p0
-            shift = math.sqrt(float(d @ d))
-            bound = shift + angle * reach
-            if bound >= limit and angle > 0.0:
+        for k, (m, reach) in enumerate(zip(self.meshes, self._mesh_reach)):
+            bound = shift[k] + angle[k] * reach
+            if bound >= limit and angle[k] > 0.0:
                 # the rotation since the build, in the body frame: conj(q0) * q
-                rel = integrate.quat_multiply(q0 * np.array([1.0, -1.0, -1.0, -1.0]), m.orientation)
+                rel = integrate.quat_multiply(self._mesh_ref_quat[k] * np.array([1.0, -1.0, -1.0, -1.0]),
+                                              self.mesh_quat[k])
                 axis = rel[1:] / max(float(np.linalg.norm(rel[1:])), 1e-300)
                 v = m.geometry.vertices
                 perp2 = (v * v).sum(axis=1) - (v @ axis) ** 2
-                bound = shift + angle * math.sqrt(max(float(perp2.max()), 0.0))
+                bound = shift[k] + angle[k] * math.sqrt(max(float(perp2.max()), 0.0))
             worst = max(worst, bound)
         return worst
 
@@ -293,7 +304,7 @@ class DemSimulation:
         self.slot_force[inactive] = 0.0
         self.slot_torque[inactive] = 0.0
         self.cand_start, self.cand_tri, self.mesh_active = cs, ct, active
-        self._mesh_ref = [(m.position.copy(), m.orientation.copy()) for m in self.meshes]
+        self._mesh_ref_pos, self._mesh_ref_quat = self.mesh_pos.copy(), self.mesh_quat.copy()
         self._mesh_particle_disp = particle_disp
 
     def exchange_particles(self, keep, added: Particles | None = None, planes=None) -> None:
@@ -357,7 +368,7 @@ class DemSimulation:
             t.E_star, t.G_star, t.beta, t.mu_s, t.mu_r, self.dt, self.history_mode, self.clamp,
             self.ef, self.et)
         if self.meshes and self.mesh_active.shape[0]:
-            pos, _, vel, w, mass, mat = self._mesh_pose_arrays()
+            pos, vel, w, mass, mat = self.mesh_pos, self.mesh_vel, self.mesh_omega, self.mesh_mass, self.mesh_mat
             m = self._mesh
             meshmod.mesh_forces(
                 self.ex, p.e_radius, p.e_body, p.e_material, p.x, p.v, p.w, p.mass, self._inertia_min,
@@ -366,26 +377,13 @@ class DemSimulation:
                 self.slot_key, self.slot_body, self.slot_hist, self.slot_normal, self.slot_force,
                 self.slot_torque, t.E_star, t.G_star, t.beta, t.mu_s, t.mu_r, self.dt,
                 self.history_mode, self.clamp, self.params.contact.rolling_torque_on_geometry,
-                self.ef, self.et)
+                self.ef, self.et, numba.get_num_threads())
         forces.gather_partner_forces(self.trans_start, self.trans_pair, self.pair_fj, self.pair_tj,
                                      self.ef, self.et)
         if self.meshes:
-            wr = meshmod.mesh_wrenches(self.mesh_active, self.slot_body, self.slot_force,
-                                       self.slot_torque, len(self.meshes))
-            self.mesh_wrench = wr  # (n_meshes, 6): force, torque about each mesh's position
-            for k, mb in enumerate(self.meshes):
-                mb.force = wr[k, :3].copy()
-                mb.torque = wr[k, 3:].copy()
-
-    def _advance_kinematic_meshes(self):
-        for m in self.meshes:
-            if not m.kinematic:
-                continue
-            m.position = m.position + self.dt * m.velocity
-            out = np.empty(4)
-            integrate.quat_advance(m.orientation, m.angular_velocity[0], m.angular_velocity[1],
-                                   m.angular_velocity[2], self.dt, out)
-            m.orientation = out
+            # (n_meshes, 6): force, torque about each mesh's position
+            self.mesh_wrench = meshmod.mesh_wrenches(self.mesh_active, self.slot_body, self.slot_force,
+                                                     self.slot_torque, len(self.meshes))
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` time steps (on ``params.threads`` threads if set, restored after)."""
@@ -402,6 +400,9 @@ class DemSimulation:
     def _steps(self, n: int) -> None:
         p = self.particles
         half_skin2 = (0.5 * self.skin) ** 2
+        if self.meshes:
+            self._read_mesh_poses()
+        self.mesh_wrench_sum[:] = 0.0
         for _ in range(n):
             integrate.kick_drift(self.dt, self.gravity, self.drag_rate, p.x, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                  p.inertia, p.is_sphere, p.elem_start, p.e_offset, self.ex,
@@ -412,7 +413,8 @@ class DemSimulation:
                 self._rebuild()
                 worst2 = 0.0
             if self.meshes:
-                self._advance_kinematic_meshes()
+                meshmod.advance_kinematic(self.mesh_pos, self.mesh_quat, self.mesh_vel, self.mesh_omega,
+                                          self.mesh_kinematic, self.dt)
                 self._update_mesh_world()
                 # a candidate pair can close by the particle's motion since the candidate build
                 # (at most its displacement now plus then, both from the list's reference
@@ -422,10 +424,14 @@ class DemSimulation:
                 if rebuilt or moved >= self.skin:
                     self._rebuild_mesh_candidates(math.sqrt(worst2))
             self._forces()
+            if self.meshes:
+                meshmod.add_wrench_about_origin(self.mesh_wrench_sum, self.mesh_wrench, self.mesh_pos)
             integrate.collect_and_kick(self.dt, self.gravity, self.drag_rate, p.v, p.w, p.q, p.L, p.f, p.t, p.mass,
                                        p.inertia, p.is_sphere, p.elem_start, self.ef, self.et)
             self.step_count += 1
             self.time_s = self.step_count * self.dt
+        if self.meshes:
+            self._write_mesh_poses()
         if not np.isfinite(p.x).all():
             raise TimestepError(f"particle positions became non-finite at t = {self.time_s:.6g} s "
                                 f"(dt = {self.dt:.4g} s): the time step is unstable for this set-up")

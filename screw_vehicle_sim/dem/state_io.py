@@ -44,7 +44,7 @@ def save_checkpoint(sim: DemSimulation, path) -> Path:
             arrays[f"m{k}_{name}"] = getattr(g, name)
         for name in MESH_POSE:
             arrays[f"m{k}_{name}"] = getattr(m, name)
-        arrays[f"m{k}_ref_position"], arrays[f"m{k}_ref_orientation"] = sim._mesh_ref[k]
+        arrays[f"m{k}_ref_position"], arrays[f"m{k}_ref_orientation"] = sim._mesh_ref_pos[k], sim._mesh_ref_quat[k]
         meshes.append(dict(name=g.name, material=m.material, mass_kg=m.mass_kg, kinematic=m.kinematic))
     meta = dict(format=CHECKPOINT_FORMAT, params=sim.params.model_dump(mode="json"),
                 scalars={k: getattr(sim, k) for k in SIM_SCALARS}, names=list(sim.table.names),
@@ -80,6 +80,7 @@ def load_checkpoint(path) -> DemSimulation:
         mesh_ref.append((data[f"m{k}_ref_position"], data[f"m{k}_ref_orientation"]))
     restore = {k: data[f"s_{k}"] for k in SIM_ARRAYS}
     restore.update(meta["scalars"])
-    restore["_mesh_ref"] = mesh_ref
+    restore["_mesh_ref_pos"] = np.array([r[0] for r in mesh_ref], float).reshape(-1, 3)
+    restore["_mesh_ref_quat"] = np.array([r[1] for r in mesh_ref], float).reshape(-1, 4)
     return DemSimulation(particles, table, DemParams.model_validate(meta["params"]), planes, meshes,
                          _restore=restore)
