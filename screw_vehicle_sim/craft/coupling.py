@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
-
 from numba import njit
 
 from ..dem.integrate import quat_matrix, rotation_matrix

@@ -79,6 +79,8 @@ class CraftInertia:
 
 @dataclass(frozen=True)
 class InertiaArrays:
+    """``CraftInertia`` as the compiled step takes it (SI, body frame)."""
+
     inertia_body: np.ndarray  # (3, 3)
     axes_body: np.ndarray  # (k, 3) unit rotor axes, body frame
     joints_body: np.ndarray  # (k, 3) joint points, body frame, from the centre of mass
