@@ -249,34 +249,39 @@ def _assert_found(steps, noise_floor, effect, parameter, value, holdout_fall=0.7
 
 
 @pytest.mark.slow
-def test_on_the_dem_a_hidden_gear_ratio_error_is_found_fitted_and_the_error_falls():
+def test_on_the_dem_a_hidden_gear_ratio_error_is_found_fitted_and_the_error_falls(tmp_path):
     """The twin end to end on the DEM backend (model_dem: the small soft-sphere bed), reduced
     from the shipped one (docs/diagnosis/dem_twin.md: 6 conditions, 5 trials, 4 beds, 4
-    candidates, 510 runs): P6/P8 x 75/90 rpm, 3 trials, 4 beds a prediction, and the two
-    candidates the DEM's screening has confused (lower grain-screw friction and slower screws
-    both lower the power), both fitted for real. Hidden: a gear ratio 1.25 times the assumed
-    one, as the shipped twin. 75 and 90 rpm: at 60 rpm, slowed by the ratio, 1.5 s runs on these
-    12 mm grains often end before a steady window (P6: both beds, at ratios of 1.1 and more).
-    268 runs of 12 s of one core: half an hour on two, beyond what CI's 30 minutes hold beside
-    the rest, so opt-in: ``python -m pytest -m slow``.
+    candidates, 510 runs): P6/P8 x 75/90 rpm, the lab's 10 trials a condition (the paper's
+    protocol), 4 beds a prediction, and the two candidates the DEM's screening has confused
+    (lower grain-screw friction and slower screws both lower the power), both fitted for real.
+    Hidden: a gear ratio 1.25 times the assumed one, as the shipped twin. 75 and 90 rpm: at 60
+    rpm, slowed by the ratio, 1.5 s runs on these 12 mm grains often end before a steady window
+    (P6: both beds, at ratios of 1.1 and more). Some 300 runs of 12 s of one core: 30 minutes on
+    two, beyond what CI's 30 minutes hold beside the rest, so opt-in: ``python -m pytest -m
+    slow``. The report is written to the test's tmp_path (pytest keeps the last three).
 
-    It meets the issue's criteria but one (2026-12-17: ranked first and accepted, 1.254 (1.206
-    .. 1.302), chi2_red 11.2 -> 0.71 against the truth's 1.77): the held-out error falls 57 %
-    (3.34 -> 1.44 RMS z), not 70 %: four conditions hold out two at a time (fitted on the other
-    two), and with 3 trials the baseline's held-out misfit is only 3.3 RMS z (the shipped twin's,
-    6 conditions and 5 trials: 4.9, falling 84 %), so the noise a right fit leaves weighs more.
-    So this asserts a 50 % fall. With 2 beds a prediction (140 runs) the pick was right and the
-    interval held the truth, but each parameter value is another realisation of the beds:
-    chi2_red stayed at 5.3 against the truth's 1.6, not accepted."""
+    2026-12-17 (296 runs, 30 min on two workers; its report is docs/diagnosis/dem_twin_pytest/):
+    ranked first and accepted, 1.240 (1.195 .. 1.286), held-out RMS z 4.36 -> 0.77 (an 82 %
+    fall), chi2_red 19 -> 0.38 against the truth's 0.63. With 3 trials a condition (268 runs)
+    the held-out error fell only 57 % (3.34 -> 1.44): with three trials the truth's own misfit
+    was 1.77, a floor the right fit cannot go below; ten trials bring it to 0.63. With a ratio
+    of 1.4 at 90/105 rpm (10 trials, 296 runs) screw_friction was picked (chi2_red 82.7 ->
+    9.4): slowed screws of P6 at 90 rpm lost their steady window in some beds, and a lower
+    friction tipped P8 at 105 rpm. With 2 beds a prediction (140 runs) the pick was right but
+    each parameter value is another realisation of the beds: chi2_red stayed at 5.3 against
+    the truth's 1.6, not accepted."""
+    from screw_vehicle_sim.diagnosis.report import write_report
     from screw_vehicle_sim.diagnosis.twins_report import dem_twin
 
     conditions = [{"screw": s, "rpm": r, "gravity": "earth"} for s in ("P6", "P8") for r in (75.0, 90.0)]
     hidden = {"gear_ratio_error": {"ratio_scale": 1.25}}
     with Predictor(workers=2) as predictor:
-        steps, noise_floor, _, row = dem_twin(predictor, 1.5, trials=3, seeds=4, conditions=conditions, hidden=hidden,
-                                              candidates=["screw_friction", "gear_ratio_error"])
-    print("\n" + row)
-    _assert_found(steps, noise_floor, "gear_ratio_error", "ratio_scale", 1.25, holdout_fall=0.5)
+        steps, noise_floor, spec, row = dem_twin(predictor, 1.5, trials=10, seeds=4, conditions=conditions,
+                                                 hidden=hidden, candidates=["screw_friction", "gear_ratio_error"])
+    write_report(steps, tmp_path / "report", spec, title="Twin on the DEM: hidden gear_ratio_error (pytest)")
+    print("\n" + row + f"\nreport: {tmp_path / 'report'}")
+    _assert_found(steps, noise_floor, "gear_ratio_error", "ratio_scale", 1.25)
 
 
 def test_an_existing_effect_at_a_wrong_value_is_recalibrated(lab):
