@@ -251,6 +251,10 @@ def execute_run(run: RunSpec, root: str, numba_threads: int | None = None) -> di
         numba.set_num_threads(min(numba_threads, numba.config.NUMBA_NUM_THREADS))
     with _environ_kept():
         os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "OFF"  # this run's DDS traffic stays in this process
+        # no shared-memory transport: a worker killed while it holds one of Fast DDS's named
+        # port semaphores (/dev/shm/sem.fastdds_port*) leaves it locked, and every participant
+        # created on the machine after it hangs in its constructor (a SIGKILLed campaign did)
+        os.environ["FASTDDS_BUILTIN_TRANSPORTS"] = "UDPv4"
         return _execute(run, root)
 
 
