@@ -25,6 +25,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
+from screw_vehicle_sim.dem.integrate import quat_matrix  # noqa: E402
 from screw_vehicle_sim.sim_node import SimNode  # noqa: E402
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
@@ -417,6 +418,15 @@ def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, 
         return load
 
     sim = terrain_simulation(load_run_config("run_rft"), external_load=rear_up)
+    sim_t, sim_tilt = [], []  # the simulation's own attitude after every step
+    step = sim.step
+
+    def step_and_trace():
+        step()
+        sim_t.append(sim.time_s)
+        sim_tilt.append(math.degrees(math.acos(min(1.0, quat_matrix(sim.craft.state.q)[2, 2]))))
+
+    sim.step = step_and_trace
     h = Harness(ctx, tmp_path, listen=("diagnostics",), built=sim, simulation="bed", record=False,
                 diagnostics_period_s=0.05)
     try:
@@ -429,6 +439,13 @@ def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, 
         assert before and all(st.level == DiagnosticStatus.OK and tilt[t] < 5.0 for t, st in diag if t < 1.0)
         assert tipped and all(st.level == DiagnosticStatus.WARN for _, st in tipped)
         assert 1.0 < tipped[0][0] < 3.0 and tilt[tipped[0][0]] > math.degrees(0.7)
+        # the reported tilt is the craft's own, up to the first WARN (beyond it the craft tumbles):
+        # its up axis against the world's (it started level), at the message's time
+        # (the message gives it to 0.1 deg)
+        for t, _ in diag:
+            if t <= tipped[0][0]:
+                k = int(np.argmin(np.abs(np.asarray(sim_t) - t)))
+                assert abs(sim_t[k] - t) < 1e-6 and tilt[t] == pytest.approx(sim_tilt[k], abs=0.06), (t, sim_tilt[k])
     finally:
         h.close()
 
