@@ -3,6 +3,7 @@
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
     python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05]
+    python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
     python -m screw_vehicle_sim.bench campaign [--base run_coarse] [--runs 8] [--duration 0.1]
 
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
@@ -16,6 +17,11 @@ repeat, so that our figure is quoted as a ratio measured on the same machine at 
 ``rft``: real-time factor of a craft run on the RFT terrain (``bench_rft``), the share of it
 spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
 simulated second, so the speed-up is a ratio measured at the same time.
+
+``rest``: the craft dropped on the RFT half-space with its motors at 0 rpm (1.5 s at Earth
+gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
+velocity over the last third (a resting craft must creep smoothly, not chatter; docs/rft.md,
+"At rest"), the mean vertical force over the weight, and the wall time.
 
 ``campaign``: a campaign of ``--runs`` coarse runs (``--duration`` s each) one after another
 with one numba thread, then on a LocalCluster of one single-threaded worker per core: the
@@ -271,6 +277,35 @@ def bench_rft(args) -> None:
               f"wall_s_per_sim_s={per:.4g} rft_speedup={per / (wall / args.sim_s):.4g}")
 
 
+def bench_rest(args) -> None:
+    """``rest``: one line per screw and gravity, one entry per drop gap (module doc)."""
+    from .runs import load_run_config, run
+
+    numba.set_num_threads(1)
+    for gravity in args.gravity:
+        for screw in args.screws:
+            entries = []
+            for gap_mm in args.gaps_mm:
+                rft = {} if args.newton_iterations is None else {"newton_iterations": args.newton_iterations}
+                if args.interval_s:
+                    rft["interval_s"] = args.interval_s
+                cfg = load_run_config(args.config, {"run": {"rpm": 0.0, "gravity": gravity, "drop_gap_m": 1e-3 * gap_mm},
+                                                    "craft": {"screw": screw}, "rft": rft})
+                g = cfg.run.gravity_m_s2
+                cfg = cfg.with_overrides(duration_s=1.5 * (9.81 / g) ** 0.5)
+                t0 = time.perf_counter()
+                r = run(cfg, progress=False)
+                late = r.series["time_s"] > cfg.run.duration_s * 2.0 / 3.0
+                v_z = 1e3 * r.series["velocity_m_s"][late, 2]
+                f_w = r.series["grain_force_n"][late, 2].mean() / (r.info["craft_mass_kg"] * g)
+                entries.append(f"gap_mm={gap_mm:g}: v_z_mm_s={v_z.mean():+.2f}/{v_z.std():.2f} force_over_weight={f_w:.4f} "
+                               f"wall_s={time.perf_counter() - t0:.2f}")
+            v_reg = cfg.rft_medium().regularization_speed(g)
+            print(f"rest config={args.config} screw={screw} gravity={gravity} interval_s={cfg.rft.interval_s:g} "
+                  f"newton_iterations={cfg.rft.newton_iterations} v_reg_mm_s={1e3 * v_reg:.2f} | "
+                  + " | ".join(entries), flush=True)
+
+
 def bench_campaign(args) -> None:
     """Serial (one thread, in this process) against a LocalCluster, on the same runs."""
     import shutil
@@ -324,6 +359,13 @@ def main(argv=None) -> int:
     f.add_argument("--sim-s", type=float, default=2.5)
     f.add_argument("--dem-config", default="run_coarse")
     f.add_argument("--dem-sim-s", type=float, default=0.05, help="simulated seconds of the DEM run (0: skip)")
+    rs = sub.add_parser("rest", help="a resting craft on RFT: its vertical creep and chatter by drop gap")
+    rs.add_argument("--config", default="run_rft")
+    rs.add_argument("--screws", nargs="+", default=["P6"])
+    rs.add_argument("--gravity", nargs="+", default=["earth"])
+    rs.add_argument("--gaps-mm", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
+    rs.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
+    rs.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
     cb = sub.add_parser("campaign", help="a campaign of coarse runs: LocalCluster against one after another")
     cb.add_argument("--base", default="run_coarse")
     cb.add_argument("--runs", type=int, default=8)
@@ -344,6 +386,8 @@ def main(argv=None) -> int:
         bench_craft(args)
     elif args.what == "rft":
         bench_rft(args)
+    elif args.what == "rest":
+        bench_rest(args)
     elif args.what == "campaign":
         bench_campaign(args)
     return 0

@@ -324,7 +324,7 @@ class RftSimulation(CoupledSimulation):
 
     def run_info(self) -> dict:
         return dict(terrain="rft", rft=self.config.rft.model_dump(mode="json"),
-                    terrain_wall_s=self.craft.terrain.wall_s)
+                    terrain_wall_s=self.craft.terrain.wall_s, newton_intervals=self.craft.newton_intervals)
 
 
 class StandSimulation(CraftSimulation):

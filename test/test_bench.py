@@ -37,3 +37,18 @@ def test_bench_prints_one_line_per_case(tmp_path, capsys):
     for th, ln in zip((1, 2), lines):
         m = re.match(rf"dem N=125 threads={th} psps=([0-9.e+]+) ", ln)
         assert m and float(m.group(1)) > 0
+
+
+def test_bench_rest_prints_one_line_per_screw_with_each_drop(capsys):
+    """``bench rest``: a line per screw, an entry per drop gap; the resting craft's terrain carries
+    its weight (within 2 %) and it creeps slower than twice the regularisation speed."""
+    bench.main(["rest", "--screws", "P6", "P8", "--gaps-mm", "0.4", "0.8"])
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("rest ")]
+    assert [re.search(r"screw=(P\d)", ln).group(1) for ln in lines] == ["P6", "P8"]
+    for ln in lines:
+        v_reg = float(re.search(r"v_reg_mm_s=([0-9.]+)", ln).group(1))
+        entries = re.findall(r"gap_mm=([0-9.]+): v_z_mm_s=([-+0-9.]+)/([0-9.]+) force_over_weight=([0-9.]+)", ln)
+        assert [e[0] for e in entries] == ["0.4", "0.8"]
+        for _, mean, _, f_w in entries:
+            assert abs(float(mean)) < 2.0 * v_reg
+            assert abs(float(f_w) - 1.0) < 0.02

@@ -141,7 +141,12 @@ def test_a_sigkilled_campaign_resumes_without_rerunning_finished_runs(tmp_path):
     for p in root.glob("runs/*/row.json"):  # whatever is there is whole
         json.loads(p.read_text())
     proc = _campaign_process(file, "--workers", "2")
-    out = proc.communicate(timeout=180)[0].decode()
+    try:
+        out = proc.communicate(timeout=180)[0].decode()
+    finally:  # a resumed campaign that hangs must not run on beside the rest of the suite
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
     assert proc.returncode == 0, out[-3000:]
     st = campaigns.status(spec)
     assert st["done"] == 5 and st["failed"] == 0

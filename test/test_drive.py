@@ -8,7 +8,8 @@ import pytest
 from screw_vehicle_sim.config import validate
 from screw_vehicle_sim.drive import (DriveParams, EncoderState, GearmotorParams, PacketError, bench_joint,
                                      command_rpm, motor_constants, motor_packet, motor_torque_nm, new_state,
-                                     packet, parse_packet, power_to_voltage, pwm_to_power, run_on_joint, step)
+                                     packet, parse_packet, power_to_voltage, pwm_to_power, reflected_inertia_kg_m2,
+                                     run_on_joint, step)
 from screw_vehicle_sim.drive.firmware import FirmwareParams, PidState, c_div, do_pid
 from screw_vehicle_sim.errors import ConfigError
 
@@ -90,6 +91,24 @@ def test_gearmotor_never_creates_energy():
             copper_w = current ** 2 * C.resistance_ohm
             friction_w = C.k_t_nm_a * C.friction_current_a * abs(C.gear_ratio * w)
             assert v * current - torque * w >= copper_w + friction_w - 1e-9, (v, w)
+
+
+def test_a_coasting_screw_stops_without_reversing_when_the_torque_is_held_over_each_step():
+    """At power 0 (braked by its back-EMF and friction) a joint stepped the way the coupled craft
+    steps it, the chain's torque held over each 2 ms interval and no stop at zero, comes to rest
+    and never reverses: held kinetic friction would flip a slow joint's speed by dt T_f / J
+    each step (0.02 rad/s here) and leave it hunting about zero."""
+    state = new_state(P)
+    inertia = SCREW_INERTIA_KG_M2 + reflected_inertia_kg_m2(P.motor)
+    dt, speed, angle = 2e-3, 0.5, 0.0
+    speeds = []
+    for _ in range(500):
+        s = step(P, state, dt, angle, speed)
+        speed += s.joint_torque_nm / inertia * dt
+        angle += speed * dt
+        speeds.append(speed)
+    assert min(speeds) >= 0.0
+    assert speeds[-1] < 1e-4
 
 
 def test_encoder_counts_exactly_with_non_integer_ratio():

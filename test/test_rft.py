@@ -115,8 +115,8 @@ def test_forces_scale_linearly_with_gravity_at_scaled_speed():
     assert np.abs(fast - quasi_static).max() > 0.01 * np.abs(quasi_static).max()
 
 
-def _rft_run(**run):
-    cfg = load_run_config("run_rft", {"run": run})
+def _rft_run(craft=None, **run):
+    cfg = load_run_config("run_rft", {"run": run, "craft": craft or {}})
     return run_and_check(cfg)
 
 
@@ -126,31 +126,31 @@ def run_and_check(cfg):
     return r
 
 
-def test_craft_at_rest_on_rft_carries_its_weight():
-    """Dropped on the half-space with the motors held at 0 rpm: the terrain's vertical force
-    equals the weight within 2 % and the craft only creeps: RFT has no static support, so at
-    rest it sinks at a fraction of the regularisation speed (1.4 mm/s for 8 mm grains); bound:
-    twice that, at a 1 ms interval.
+@pytest.mark.parametrize("screw", ["P4", "P6"])
+def test_craft_at_rest_on_rft_carries_its_weight(screw):
+    """Dropped on the half-space with the motors held at 0 rpm, at the default 2 ms interval and
+    from three drop heights: the terrain's vertical force equals the weight within 2 % and the
+    craft only creeps, smoothly. RFT has no static support, so at rest it sinks at a fraction of
+    the regularisation speed (1.4 mm/s for 8 mm grains); bounds: a mean under twice that, a
+    scatter under a tenth of it.
 
-    At the default 2 ms the resting craft may instead chatter vertically at about +-g h (20
-    mm/s) and wander by a millimetre or two, or settle, depending on the drop height and on
-    rounding (docs/rft.md, "At rest": 4 of 6 drop heights chattered at 2 ms, 1 of 6 at 1 ms,
-    its mean still within the bound): the linearly implicit step linearises a law that is
-    one-sided (a face moving up stops leading) and rate-independent beyond the regularisation
-    speed, so a step that overshoots into the free side falls by g h before the next catches
-    it. The weight is carried either way."""
-    r = _rft_run(rpm=0.0, duration_s=1.5)
-    late = r.series["time_s"] > 1.0
-    weight = r.info["craft_mass_kg"] * G
-    assert r.series["grain_force_n"][late, 2].mean() == pytest.approx(weight, rel=0.02)
-    cfg = load_run_config("run_rft", {"run": {"rpm": 0.0, "duration_s": 1.5}, "rft": {"interval_s": 1e-3}})
-    r = run_and_check(cfg)
-    s = r.series
-    late = s["time_s"] > 1.0
-    assert s["grain_force_n"][late, 2].mean() == pytest.approx(weight, rel=0.02)
-    v_reg = r.config.rft.regularization_speed(G)
-    assert abs(s["velocity_m_s"][late, 2].mean()) < 2.0 * v_reg
-    assert r.summary["sinkage_m"] > 0.0
+    The linearly implicit step alone chattered here at +-g h (20 mm/s) in some drops (docs/rft.md,
+    "At rest": the law is one-sided and rate-independent, so a step that overshoots into the free
+    side falls by g h before the next catches it): where a step would change a face's velocity by
+    more than the regularisation speed and a quarter of its speed, the coupling solves it by Newton
+    on the tractions. (Measured: scatter under 0.005 mm/s in every drop; without the iteration
+    14-16 mm/s in 3 of 15 drops.)"""
+    for gap in (0.3e-3, 0.5e-3, 0.8e-3):
+        r = _rft_run(craft={"screw": screw}, rpm=0.0, duration_s=1.5, drop_gap_m=gap)
+        s = r.series
+        late = s["time_s"] > 1.0
+        weight = r.info["craft_mass_kg"] * G
+        assert s["grain_force_n"][late, 2].mean() == pytest.approx(weight, rel=0.02)
+        v_reg = r.config.rft_medium().regularization_speed(G)
+        v_z = s["velocity_m_s"][late, 2]
+        assert abs(v_z.mean()) < 2.0 * v_reg, gap
+        assert v_z.std() < 0.1 * v_reg, gap
+        assert r.summary["sinkage_m"] > 0.0
 
 
 def test_rft_scaling_law_velocity_scales_with_sqrt_g_at_scaled_rpm():

@@ -12,7 +12,11 @@ Every coupling interval:
      stiff, nearly rate-independent resistance), the wrench is first made linearly implicit:
      in the generalised velocities u = (v, omega, phidot) with mass matrix M, the change
      ``du`` solves (M + h C) du = h Q(u), and the terrain's part of Q is replaced by the one that
-     gives ``du``: stable at millisecond intervals, exact in a steady state (du = 0);
+     gives ``du``: stable at millisecond intervals, exact in a steady state (du = 0). Where the
+     terrain finds that ``du`` leaves the range its damping matrix describes (RFT's law is
+     one-sided and rate-independent: a craft coming to rest, whose faces would reverse), the
+     step is solved in the law itself, M du = h (Q(u + du) + the other loads), by Newton
+     iterations on the terrain's tractions at trial twists (``CoupledCraft._newton``);
   3. the meshes are put at the new poses with the new twists.
 This is the explicit staggered scheme of a co-simulation; the interval must stay well below
 the craft's own time scales (sinking, spin-up), which a test checks by halving it.
@@ -108,7 +112,10 @@ class TerrainLoad:
 
 
 class Terrain(Protocol):
-    """What the coupling needs of a terrain."""
+    """What the coupling needs of a terrain. A terrain that returns a damping matrix may also
+    offer the Newton iteration of the implicit step (``RftTerrain``): ``newton_iterations`` > 0,
+    ``newton_tolerance_m_s``, ``linearisation_fails(meshes, twist_change)`` and
+    ``loads(meshes, with_jacobian, twists)`` at trial twists."""
 
     interval_s: float  # the coupling interval [s]
     gravity: np.ndarray  # (3,) [m/s^2]
@@ -175,7 +182,8 @@ class CoupledCraft:
         self.last_part_force = np.zeros((len(self.parts), 3))  # mean terrain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
         self.last_motor_torque = np.zeros(len(inertia.rotors))
-        self._implicit = None  # (C, (M + h C)^-1) while the terrain's damping matrix stands
+        self._implicit = None  # (C, (M + h C)^-1, twist maps) while the terrain's damping matrix stands
+        self.newton_intervals = 0  # intervals solved by ``_newton``
 
     @property
     def coupling_interval_s(self) -> float:
@@ -210,22 +218,74 @@ class CoupledCraft:
     def _terrain_load(self, motor, q_external):
         """One terrain interval: force, torque about the craft's centre of mass and the axial
         torque on each rotor (the mean of the interval; made linearly implicit where the terrain
-        gives a damping matrix, module doc)."""
+        gives a damping matrix, and solved by Newton where that linearisation fails; module doc)."""
         load = self.terrain.advance(self.meshes)
-        q_terrain = self._generalised(load.wrench)
+        wrench = load.wrench
+        q_terrain = self._generalised(wrench)
         if load.damping is not None:
             if load.damping_fresh or self._implicit is None:
                 T = self._twist_maps()
                 C = np.einsum("nai,nab,nbj->ij", T, load.damping, T)
                 M = rb.mass_matrix(self.state, self.inertia)
-                self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C)
-            C, A_inv = self._implicit
+                self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C), T
+            C, A_inv, T = self._implicit
             q_other = np.concatenate([self.inertia.mass_kg * np.asarray(self.terrain.gravity, float), np.zeros(3),
                                       motor]) + q_external
             du = A_inv @ (self.terrain.interval_s * (q_terrain + q_other))
-            q_terrain = q_terrain - C @ du
-        self.last_part_force = load.wrench[:, :3]
+            # the twist maps of the damping's interval judge the step (they change slowly); the
+            # iteration takes them anew
+            if getattr(self.terrain, "newton_iterations", 0) > 0 and self.terrain.linearisation_fails(self.meshes,
+                                                                                                     T @ du):
+                wrench, q_terrain = self._newton(du, C, self._twist_maps(), q_other)
+                self._implicit = None  # the terrain's damping matrix may be the iteration's now
+            else:
+                q_terrain = q_terrain - C @ du
+        self.last_part_force = wrench[:, :3]
         return q_terrain[:3], q_terrain[3:6], q_terrain[6:]
+
+    def _newton(self, du, C, T, q_other):
+        """The implicit step solved in the law itself, where its linearisation fails (module doc):
+        M du = h (Q(u + du) + q_other) by Newton from the linearly implicit ``du``, with that step's
+        damping matrix ``C`` as long as full steps lower the residual (as a velocity, M^-1 R), else
+        halving the step and taking the terrain's damping at the iterate; returns the meshes'
+        wrenches and Q at the solution."""
+        h = self.terrain.interval_s
+        tolerance = self.terrain.newton_tolerance_m_s
+        M = rb.mass_matrix(self.state, self.inertia)
+        twist_now = np.array([np.concatenate([m.velocity, m.angular_velocity]) for m in self.meshes])
+
+        def residual(du, with_jacobian):
+            wrench, damping = self.terrain.loads(self.meshes, with_jacobian, twists=twist_now + T @ du)
+            q = self._generalised(wrench)
+            r = M @ du - h * (q + q_other)
+            return wrench, damping, q, r, float(np.linalg.norm(np.linalg.solve(M, r)))
+
+        wrench, damping, q, r, error = residual(du, False)
+        fresh = False  # whether C is the terrain's at this iterate
+        for _ in range(self.terrain.newton_iterations):
+            if error < tolerance:
+                break
+            step = -np.linalg.solve(M + h * C, r)
+            accepted = None
+            for halvings in range(6):
+                trial = residual(du + step, False)
+                if trial[-1] < error:
+                    accepted = trial
+                    break
+                step = 0.5 * step
+            if accepted is not None:
+                du = du + step
+                wrench, damping, q, r, error = accepted
+                fresh = False
+            elif fresh:
+                break  # no descent even with this iterate's own damping: keep the best point found
+            if (accepted is None or halvings > 0) and error >= tolerance:
+                # the damping matrix no longer describes the law here: take it at this iterate
+                wrench, damping, q, r, error = residual(du, True)
+                C = np.einsum("nai,nab,nbj->ij", T, damping, T)
+                fresh = True
+        self.newton_intervals += 1
+        return wrench, q
 
     def step(self, n_intervals: int = 1) -> None:
         """Advance ``n_intervals`` coupling intervals."""

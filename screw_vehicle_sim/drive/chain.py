@@ -138,8 +138,18 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     drv = params.driver
     voltage_v = power_to_voltage(state.power, drv.supply_v)
     # the bus sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series
-    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, motor_constants(params.motor),
-                                           duty(state.power) ** 2 * drv.source_resistance_ohm, drv.current_limit_a)
+    c = motor_constants(params.motor)
+    # The torque is held over the step: below the motor speed that kinetic friction, back-driven
+    # through the gearbox (1 / efficiency), takes from the rotor's own inertia in one step, held
+    # friction would reverse the joint and leave it hunting about zero (0.02 rad/s at 2 ms), so it
+    # ramps to zero up to twice that speed, a viscous friction well inside a step's stability
+    # (0.8 rpm at the screw at 2 ms; ``run_on_joint`` also stops the joint at zero).
+    j_rotor = params.motor.rotor_inertia_kg_m2
+    friction_speed = (2.0 * dt_s * c.k_t_nm_a * c.friction_current_a / (c.efficiency * j_rotor)
+                      if j_rotor > 0.0 else 0.0)
+    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, c,
+                                           duty(state.power) ** 2 * drv.source_resistance_ohm, drv.current_limit_a,
+                                           friction_speed)
     sample = DriveSample(time_s=state.time_ns * 1e-9, screw_angle_rad=joint_angle_rad,
                          screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_a,
                          joint_torque_nm=torque_nm, mech_power_w=torque_nm * joint_speed_rad_s,

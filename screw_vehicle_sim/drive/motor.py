@@ -106,16 +106,21 @@ def motor_constants(p: GearmotorParams) -> MotorConstants:
 
 
 def motor_torque_nm(voltage_v: float, shaft_speed_rad_s: float, c: MotorConstants,
-                    series_resistance_ohm: float = 0.0, current_limit_a: float | None = None) -> tuple[float, float]:
+                    series_resistance_ohm: float = 0.0, current_limit_a: float | None = None,
+                    friction_speed_rad_s: float = 0.0) -> tuple[float, float]:
     """Output-shaft torque [N m] and winding current [A] at a terminal voltage and output speed.
     ``series_resistance_ohm``: resistance in series with the winding (a sagging supply seen
-    through the driver); ``current_limit_a``: the driver holds the current under it."""
+    through the driver); ``current_limit_a``: the driver holds the current under it;
+    ``friction_speed_rad_s``: motor-shaft speed below which the kinetic friction ramps down to
+    zero in proportion (``chain.step``: what an explicit step needs to not reverse the rotor)."""
     w_m = c.gear_ratio * shaft_speed_rad_s
     current_a = (voltage_v - c.k_e_v_s_rad * w_m) / (c.resistance_ohm + series_resistance_ohm)
     if current_limit_a is not None and abs(current_a) > current_limit_a:
         current_a = math.copysign(current_limit_a, current_a)
     if w_m != 0.0:
-        tau_m = c.k_t_nm_a * (current_a - math.copysign(c.friction_current_a, w_m))
+        friction_a = c.friction_current_a * min(1.0, abs(w_m) / friction_speed_rad_s) if friction_speed_rad_s > 0.0 \
+            else c.friction_current_a
+        tau_m = c.k_t_nm_a * (current_a - math.copysign(friction_a, w_m))
     else:
         # At rest friction is static: it cancels the electromagnetic torque up to k_t I_0.
         excess_a = max(abs(current_a) - c.friction_current_a, 0.0)

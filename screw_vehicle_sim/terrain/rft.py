@@ -84,6 +84,13 @@ class RftParams(Params):
     # the damping matrix only conditions the implicit step (a steady state does not depend on
     # it), so it is refreshed every few intervals: 3 of the 4 traction evaluations are its own
     jacobian_every: int = Field(default=4, ge=1, le=100)
+    # Newton iterations on the implicit step where the linearisation cannot be trusted (a step
+    # that changes some submerged face's velocity by more than the regularisation speed and by
+    # more than ``newton_trigger`` of the mesh's largest face speed: a craft coming to rest,
+    # docs/rft.md "At rest"; ``RftTerrain.linearisation_fails``), to a quarter of the
+    # regularisation speed; 0: the linearly implicit step alone
+    newton_iterations: int = Field(default=6, ge=0, le=50)
+    newton_trigger: float = Field(default=0.25, gt=0.0, le=10.0)
     provenance: str = "Li et al. 2013 generic shape, uncalibrated defaults"
 
     def regularization_speed(self, gravity_m_s2: float) -> float:
@@ -255,6 +262,25 @@ def mesh_load(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, dr
     return wrench, D, submerged
 
 
+@njit(cache=True)
+def face_velocity_change(c, v, pos, dv, domega, surface_z):
+    """(largest |dv + domega x (c_i - pos)|, largest |v_i|) [m/s] over the submerged triangles
+    (world centroids ``c`` (n, 3), velocities ``v`` (n, 3)) of a mesh at ``pos`` whose twist changes
+    by (dv, domega)."""
+    change = 0.0
+    speed = 0.0
+    for i in range(c.shape[0]):
+        if c[i, 2] >= surface_z:
+            continue
+        rx, ry, rz = c[i, 0] - pos[0], c[i, 1] - pos[1], c[i, 2] - pos[2]
+        wx = dv[0] + domega[1] * rz - domega[2] * ry
+        wy = dv[1] + domega[2] * rx - domega[0] * rz
+        wz = dv[2] + domega[0] * ry - domega[1] * rx
+        change = max(change, math.sqrt(wx * wx + wy * wy + wz * wz))
+        speed = max(speed, math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2))
+    return change, speed
+
+
 @dataclass(frozen=True)
 class SurfaceElements:
     """A mesh's triangles in its body frame: centroids, outward unit normals, areas."""
@@ -294,6 +320,8 @@ class RftTerrain:
         self._work = [(np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)),
                        np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3, 3))) for e in self.elements]
         self.n_submerged = np.zeros(len(meshes), int)
+        self.newton_iterations = params.newton_iterations
+        self.newton_tolerance_m_s = 0.25 * params.regularization_speed(self.g)
         self._damping = np.zeros((len(meshes), 6, 6))
         self._calls = 0  # intervals advanced
         self.wall_s = 0.0  # spent in ``loads`` (the benchmark's terrain share)
@@ -304,17 +332,22 @@ class RftTerrain:
                 p.friction, p.lateral_pressure_k, p.regularization_speed(self.g), p.leading_ramp,
                 p.inertial_coefficient * p.bulk_density_kg_m3)
 
-    def loads(self, meshes, with_jacobian: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def loads(self, meshes, with_jacobian: bool = True, twists=None) -> tuple[np.ndarray, np.ndarray]:
         """Wrench (n, 6) about each mesh's position now, and the damping matrices (n, 6, 6):
         computed now if ``with_jacobian`` (three more traction evaluations per triangle), else
-        the last ones computed (a read-only view)."""
+        the last ones computed (a read-only view). ``twists`` (n, 6): evaluate at these (velocity
+        at the mesh's position, angular velocity) instead of the meshes' own, at their poses now
+        (the coupling's Newton iteration)."""
         t0 = time.perf_counter()
         consts = self._constants()
         wrench = np.zeros((len(meshes), 6))
         for k, (mesh, el, work) in enumerate(zip(meshes, self.elements, self._work)):
+            if twists is None:
+                vel, omega = np.asarray(mesh.velocity, float), np.asarray(mesh.angular_velocity, float)
+            else:
+                vel, omega = np.ascontiguousarray(twists[k, :3]), np.ascontiguousarray(twists[k, 3:])
             w, D, sub = mesh_load(el.centroid_m, el.normal, el.area_m2, quat_matrix(mesh.orientation),
-                                  np.asarray(mesh.position, float), np.asarray(mesh.velocity, float),
-                                  np.asarray(mesh.angular_velocity, float), *consts, *work, with_jacobian)
+                                  np.asarray(mesh.position, float), vel, omega, *consts, *work, with_jacobian)
             wrench[k], self.n_submerged[k] = w, sub
             if with_jacobian:
                 self._damping[k] = D
@@ -322,6 +355,25 @@ class RftTerrain:
         damping = self._damping.view()
         damping.flags.writeable = False
         return wrench, damping
+
+    def linearisation_fails(self, meshes, twist_change) -> bool:
+        """Whether a step changing the meshes' twists by ``twist_change`` (n, 6) leaves the range
+        where the damping matrix describes the tractions: on some submerged triangle the change
+        of velocity exceeds both the regularisation speed (beyond which the law is
+        rate-independent) and ``newton_trigger`` of the mesh's largest submerged triangle speed
+        now (the law is one-sided: a face that reverses stops leading). At the meshes' poses of
+        the last ``loads``."""
+        v_reg = self.params.regularization_speed(self.g)
+        for k, mesh in enumerate(meshes):
+            if self.n_submerged[k] == 0:
+                continue
+            c, _, v, _, _ = self._work[k]
+            change, speed = face_velocity_change(c, v, np.asarray(mesh.position, float),
+                                                 np.ascontiguousarray(twist_change[k, :3]),
+                                                 np.ascontiguousarray(twist_change[k, 3:]), self.params.surface_z_m)
+            if change > v_reg and change > self.params.newton_trigger * speed:
+                return True
+        return False
 
     def advance(self, meshes) -> TerrainLoad:
         """One coupling interval: the Jacobian is refreshed every ``jacobian_every`` intervals."""
