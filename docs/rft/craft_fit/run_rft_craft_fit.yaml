@@ -1,13 +1,37 @@
-# RMS relative velocity error of the fit on P6: 7.4 %
+# RMS relative velocity error of the fit on P6: 7.8 %
 # written by python -m screw_vehicle_sim.terrain.compare from run_rft
 materials_file: materials
+materials:
+  materials:
+    glass:
+      youngs_modulus_pa: 70000000.0
+      poisson: 0.24
+      density_kg_m3: 2500.0
+    abs:
+      youngs_modulus_pa: 1800000000.0
+      poisson: 0.35
+      density_kg_m3: 1070.0
+  interactions:
+  - pair:
+    - glass
+    - glass
+    restitution: 0.97
+    static_friction: 0.16
+    rolling_friction: 2.5e-05
+  - pair:
+    - glass
+    - abs
+    restitution: 0.7
+    static_friction: 0.174
+    rolling_friction: 0.162
 terrain: rft
 bed: null
 rft_file: null
 rft:
-  penetration_coefficient: 164.84580849880516
-  drag_factor: 6.952406918166289
-  friction: 0.174
+  penetration_coefficient: 179.82378014289557
+  drag_factor: 8.248340701542741
+  friction: null
+  grain_material: glass
   lateral_pressure_k: 0.5
   bulk_density_kg_m3: 1509.2329545454545
   surface_z_m: 0.0
@@ -17,6 +41,8 @@ rft:
   inertial_coefficient: 0.0
   interval_s: 0.002
   jacobian_every: 4
+  newton_iterations: 6
+  newton_trigger: 0.25
   provenance: fitted to the DEM P6 craft runs of docs/reproduction by terrain.compare
 craft:
   screw: P6
@@ -59,6 +85,8 @@ craft:
       supply_v: 12.0
       address: 128
       motor: 1
+      source_resistance_ohm: 0.0
+      current_limit_a: null
     firmware:
       pid_rate_hz: 30
       kp: 20
@@ -68,10 +96,12 @@ craft:
       max_pwm: 255
       auto_stop_s: 2.0
       host_loop_rate_hz: 30.0
+    host_counts_per_rev: null
 run:
   rpm: 60.0
   duration_s: 2.5
   gravity: earth
+  slope_deg: 0.0
   motor_start_s: 0.0
   command_period_s: 0.5
   drop_gap_m: 0.0005
@@ -84,6 +114,7 @@ run:
     tolerance: 0.1
     floor_m_s: 0.001
     min_duration_s: 0.5
+    max_tilt_rad: 0.7
   moving_window:
     enabled: false
     ahead_m: 0.03

@@ -1,13 +1,37 @@
 # dynamic RFT: inertial_coefficient 1.0
 # written by python -m screw_vehicle_sim.terrain.compare from run_rft
 materials_file: materials
+materials:
+  materials:
+    glass:
+      youngs_modulus_pa: 70000000.0
+      poisson: 0.24
+      density_kg_m3: 2500.0
+    abs:
+      youngs_modulus_pa: 1800000000.0
+      poisson: 0.35
+      density_kg_m3: 1070.0
+  interactions:
+  - pair:
+    - glass
+    - glass
+    restitution: 0.97
+    static_friction: 0.16
+    rolling_friction: 2.5e-05
+  - pair:
+    - glass
+    - abs
+    restitution: 0.7
+    static_friction: 0.174
+    rolling_friction: 0.162
 terrain: rft
 bed: null
 rft_file: null
 rft:
   penetration_coefficient: 14.929552199700135
   drag_factor: 0.9807631147029234
-  friction: 0.174
+  friction: null
+  grain_material: glass
   lateral_pressure_k: 0.5
   bulk_density_kg_m3: 1509.2329545454545
   surface_z_m: 0.0
@@ -17,6 +41,8 @@ rft:
   inertial_coefficient: 1.0
   interval_s: 0.002
   jacobian_every: 4
+  newton_iterations: 6
+  newton_trigger: 0.25
   provenance: fitted to DEM plate intrusion in the grains of run_coarse (sphere, d
     = 8 mm, packing 0.604) by terrain.calibrate on 2026-12-14, git bdca55c
 craft:
@@ -60,6 +86,8 @@ craft:
       supply_v: 12.0
       address: 128
       motor: 1
+      source_resistance_ohm: 0.0
+      current_limit_a: null
     firmware:
       pid_rate_hz: 30
       kp: 20
@@ -69,10 +97,12 @@ craft:
       max_pwm: 255
       auto_stop_s: 2.0
       host_loop_rate_hz: 30.0
+    host_counts_per_rev: null
 run:
   rpm: 60.0
   duration_s: 2.5
   gravity: earth
+  slope_deg: 0.0
   motor_start_s: 0.0
   command_period_s: 0.5
   drop_gap_m: 0.0005
@@ -85,6 +115,7 @@ run:
     tolerance: 0.1
     floor_m_s: 0.001
     min_duration_s: 0.5
+    max_tilt_rad: 0.7
   moving_window:
     enabled: false
     ahead_m: 0.03
