@@ -263,22 +263,34 @@ def mesh_load(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, dr
 
 
 @njit(cache=True)
-def face_velocity_change(c, v, pos, dv, domega, surface_z):
-    """(largest |dv + domega x (c_i - pos)|, largest |v_i|) [m/s] over the submerged triangles
-    (world centroids ``c`` (n, 3), velocities ``v`` (n, 3)) of a mesh at ``pos`` whose twist changes
-    by (dv, domega)."""
-    change = 0.0
-    speed = 0.0
-    for i in range(c.shape[0]):
-        if c[i, 2] >= surface_z:
+def step_leaves_linear_range(c, v, rows, pos, twist_change, reach, submerged, surface_z, v_reg, trigger):
+    """Whether, on some submerged mesh k (triangles ``rows[k]:rows[k + 1]`` of the world centroids
+    ``c`` and velocities ``v``; mesh position ``pos[k]``), a twist change ``twist_change[k]`` =
+    (dv, domega) changes some submerged triangle's velocity, |dv + domega x (c_i - pos)|, by more
+    than ``v_reg`` and more than ``trigger`` x the mesh's largest submerged triangle speed
+    (``RftTerrain.linearisation_fails``). The bound |dv| + |domega| ``reach[k]`` settles most meshes
+    without their triangles (nine intervals in ten of a driven run)."""
+    for k in range(pos.shape[0]):
+        if submerged[k] == 0:
             continue
-        rx, ry, rz = c[i, 0] - pos[0], c[i, 1] - pos[1], c[i, 2] - pos[2]
-        wx = dv[0] + domega[1] * rz - domega[2] * ry
-        wy = dv[1] + domega[2] * rx - domega[0] * rz
-        wz = dv[2] + domega[0] * ry - domega[1] * rx
-        change = max(change, math.sqrt(wx * wx + wy * wy + wz * wz))
-        speed = max(speed, math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2))
-    return change, speed
+        d = twist_change[k]
+        if math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) \
+                + math.sqrt(d[3] * d[3] + d[4] * d[4] + d[5] * d[5]) * reach[k] <= v_reg:
+            continue
+        change = 0.0
+        speed = 0.0
+        for i in range(rows[k], rows[k + 1]):
+            if c[i, 2] >= surface_z:
+                continue
+            rx, ry, rz = c[i, 0] - pos[k, 0], c[i, 1] - pos[k, 1], c[i, 2] - pos[k, 2]
+            wx = d[0] + d[4] * rz - d[5] * ry
+            wy = d[1] + d[5] * rx - d[3] * rz
+            wz = d[2] + d[3] * ry - d[4] * rx
+            change = max(change, wx * wx + wy * wy + wz * wz)
+            speed = max(speed, v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+        if math.sqrt(change) > v_reg and math.sqrt(change) > trigger * math.sqrt(speed):
+            return True
+    return False
 
 
 @dataclass(frozen=True)
@@ -317,8 +329,14 @@ class RftTerrain:
             raise ValueError("terrain.rft.friction: unresolved (RunConfig.rft_medium takes it from the materials)")
         self.interval_s = params.interval_s
         self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces) for m in meshes]
-        self._work = [(np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3)),
-                       np.empty((len(e.area_m2), 3)), np.empty((len(e.area_m2), 3, 3))) for e in self.elements]
+        # the world centroids and velocities of all meshes' triangles in one array each (each mesh
+        # works in its rows), so ``linearisation_fails`` reads them in one kernel call
+        counts = [len(e.area_m2) for e in self.elements]
+        self._centroids, self._velocities = np.empty((sum(counts), 3)), np.empty((sum(counts), 3))
+        self._rows = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._reach_m = np.array([np.linalg.norm(e.centroid_m, axis=1).max(initial=0.0) for e in self.elements])
+        self._work = [(self._centroids[a:b], np.empty((b - a, 3)), self._velocities[a:b], np.empty((b - a, 3)),
+                       np.empty((b - a, 3, 3))) for a, b in zip(self._rows[:-1], self._rows[1:])]
         self.n_submerged = np.zeros(len(meshes), int)
         self.newton_iterations = params.newton_iterations
         self.newton_tolerance_m_s = 0.25 * params.regularization_speed(self.g)
@@ -363,17 +381,11 @@ class RftTerrain:
         rate-independent) and ``newton_trigger`` of the mesh's largest submerged triangle speed
         now (the law is one-sided: a face that reverses stops leading). At the meshes' poses of
         the last ``loads``."""
-        v_reg = self.params.regularization_speed(self.g)
-        for k, mesh in enumerate(meshes):
-            if self.n_submerged[k] == 0:
-                continue
-            c, _, v, _, _ = self._work[k]
-            change, speed = face_velocity_change(c, v, np.asarray(mesh.position, float),
-                                                 np.ascontiguousarray(twist_change[k, :3]),
-                                                 np.ascontiguousarray(twist_change[k, 3:]), self.params.surface_z_m)
-            if change > v_reg and change > self.params.newton_trigger * speed:
-                return True
-        return False
+        return step_leaves_linear_range(self._centroids, self._velocities, self._rows,
+                                        np.array([m.position for m in meshes], float),
+                                        np.ascontiguousarray(twist_change, float), self._reach_m, self.n_submerged,
+                                        self.params.surface_z_m, self.params.regularization_speed(self.g),
+                                        self.params.newton_trigger)
 
     def advance(self, meshes) -> TerrainLoad:
         """One coupling interval: the Jacobian is refreshed every ``jacobian_every`` intervals."""
