@@ -139,7 +139,7 @@ def test_craft_at_rest_on_rft_carries_its_weight(screw):
     side falls by g h before the next catches it): where a step would change a face's velocity by
     more than the regularisation speed and a quarter of its speed, the coupling solves it by Newton
     on the tractions. (Measured: scatter under 0.005 mm/s in every drop; without the iteration
-    14-16 mm/s in 3 of 15 drops.)"""
+    3.5-19 mm/s in 4 of 12 drops of P4, P6 and P8, ``bench rest --newton-iterations 0``.)"""
     for gap in (0.3e-3, 0.5e-3, 0.8e-3):
         r = _rft_run(craft={"screw": screw}, rpm=0.0, duration_s=1.5, drop_gap_m=gap)
         s = r.series
