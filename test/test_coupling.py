@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from screw_vehicle_sim.craft.coupling import CoupledCraft, CraftPart, dem_terrain
-from screw_vehicle_sim.craft.rigid_body import CraftInertia, initial_state
+from screw_vehicle_sim.craft.rigid_body import CraftInertia, initial_state, mass_matrix
 from screw_vehicle_sim.dem.mesh import box_mesh
 from screw_vehicle_sim.dem.simulation import DemSimulation, box_planes
 
@@ -49,7 +49,10 @@ def test_craft_at_rest_carries_its_weight_on_the_grains(coupling_steps):
 
 def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
     """The whole chain in the coupled loop, with no load: firmware PID -> Sabertooth ->
-    gearmotor -> screw joint of the multi-body craft. Counter-rotating screws: no roll."""
+    gearmotor -> screw joint of the multi-body craft. Counter-rotating screws: no roll. The
+    motors' torques are internal, so the craft's angular momentum (chassis and rotors) stays the
+    zero it started from; the chassis rolls only as far as the two screws' speeds differ (the
+    PIDs hold each within about a tick a frame of the set-point), and stays level."""
     from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
     from screw_vehicle_sim.craft.drives import CraftDrives
     from screw_vehicle_sim.dem.params import DemParams, MaterialsParams, material_table
@@ -78,7 +81,19 @@ def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
     last = [np.mean([x.screw_rpm for x in samples[-300:]]) for samples in drives.samples]
     assert last[0] == pytest.approx(rpm, rel=0.02) and last[1] == pytest.approx(-rpm, rel=0.02)
     # The pair's reaction torques cancel up to the encoders' one-tick asymmetry (ticks floor
-    # towards -inf, so the reverse channel's PID sees a slightly different error).
-    print(f"\nchassis angular velocity after 2 s: {craft.state.omega} rad/s")
-    assert np.linalg.norm(craft.state.omega) < 1e-4
+    # towards -inf, so the reverse channel's PID sees a slightly different error): the chassis
+    # roll rate is then -(J1 w1 + J2 w2) / I_roll, at most what a tick a frame of speed gives.
+    st = craft.state
+    M = mass_matrix(st, model.inertia)
+    angular_momentum = (M @ np.concatenate([st.v, st.omega, st.phidot]))[3:6]
+    coupling = np.linalg.norm(M[3:6, 6])  # a rotor's spin into the craft's angular momentum
+    print(f"\nchassis angular velocity after 2 s: {st.omega} rad/s, angular momentum {angular_momentum} N m s")
+    assert np.linalg.norm(angular_momentum) < 1e-9 * coupling * np.abs(st.phidot).max()
+    drive = CraftParams().drive
+    tick_a_frame_rad_s = 2.0 * np.pi / drive.motor.counts_per_output_rev / (drive.firmware.pid_interval_ns * 1e-9)
+    roll_bound = coupling * tick_a_frame_rad_s / np.linalg.eigvalsh(M[3:6, 3:6]).min()
+    print(f"roll rate bound (a tick a frame of speed mismatch): {roll_bound:.3g} rad/s")
+    assert np.linalg.norm(st.omega) < roll_bound
+    tilt = 2.0 * np.arcsin(min(1.0, np.linalg.norm(st.q[1:])))
+    assert tilt < 1e-4  # rad: level
     assert craft.state.x[2] == pytest.approx(0.5)  # no gravity here, no contact: it hovers
