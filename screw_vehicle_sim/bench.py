@@ -4,6 +4,7 @@
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
     python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05]
     python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
+    python -m screw_vehicle_sim.bench node [--run-config run_rft] [--sim-s 3.0] [--rpm 60]
     python -m screw_vehicle_sim.bench campaign [--base run_coarse] [--runs 8] [--duration 0.1]
 
 ``dem``: particle-steps per second (psps) of our DEM on a settled bed of the paper's glass
@@ -22,6 +23,11 @@ simulated second, so the speed-up is a ratio measured at the same time.
 gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
 velocity over the last third (a resting craft must creep smoothly, not chatter; docs/rft.md,
 "At rest"), the mean vertical force over the weight, and the wall time.
+
+``node``: the ROS 2 node (``sim_node``) on a terrain, unpaced (``real_time`` false), recording
+and publishing as it does for a user, with a subscriber to its ground truth and a host
+re-sending the rpm command at 30 Hz in the same process: simulated seconds per wall second
+over ``--sim-s`` after a 0.5 s warm-up (compilation, landing).
 
 ``campaign``: a campaign of ``--runs`` coarse runs (``--duration`` s each) one after another
 with one numba thread, then on a LocalCluster of one single-threaded worker per core: the
@@ -306,6 +312,55 @@ def bench_rest(args) -> None:
                   + " | ".join(entries), flush=True)
 
 
+def bench_node(args) -> None:
+    """``node``: the node's unpaced real-time factor (module doc)."""
+    import tempfile
+
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    from .sim_node import SimNode
+
+    numba.set_num_threads(1)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    with tempfile.TemporaryDirectory() as work:
+        params = dict(simulation="bed", run_config=args.run_config, real_time=False,
+                      record_path=str(Path(work) / "bench.mcap"))
+        node = SimNode(context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        host = rclpy.create_node("bench_host", context=ctx)
+        host.create_subscription(Odometry, node.topics["ground_truth"].name, lambda msg: None, 100)
+        cmd = host.create_publisher(Float64MultiArray, node.topics["rpm_command"].name, 10)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        ex.add_node(host)
+
+        def run_until(t_end):
+            next_cmd = node.sim.time_s
+            while node.sim.time_s < t_end:
+                if node.sim.time_s >= next_cmd:
+                    cmd.publish(Float64MultiArray(data=[args.rpm, args.rpm]))
+                    next_cmd += 1.0 / 30.0
+                ex.spin_once(timeout_sec=0.01)
+
+        try:
+            run_until(0.5)
+            w0, t0 = time.perf_counter(), node.sim.time_s
+            run_until(t0 + args.sim_s)
+            wall = time.perf_counter() - w0
+            print(f"node run_config={args.run_config} rpm={args.rpm:g} sim_s={node.sim.time_s - t0:.3f} "
+                  f"wall_s={wall:.3f} real_time_factor={(node.sim.time_s - t0) / wall:.3g}", flush=True)
+        finally:
+            node.close()
+            ex.shutdown()
+            host.destroy_node()
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)
+
+
 def bench_campaign(args) -> None:
     """Serial (one thread, in this process) against a LocalCluster, on the same runs."""
     import shutil
@@ -366,6 +421,10 @@ def main(argv=None) -> int:
     rs.add_argument("--gaps-mm", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
     rs.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
     rs.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
+    nd = sub.add_parser("node", help="the ROS 2 node's unpaced real-time factor on a terrain")
+    nd.add_argument("--run-config", default="run_rft")
+    nd.add_argument("--sim-s", type=float, default=3.0)
+    nd.add_argument("--rpm", type=float, default=60.0)
     cb = sub.add_parser("campaign", help="a campaign of coarse runs: LocalCluster against one after another")
     cb.add_argument("--base", default="run_coarse")
     cb.add_argument("--runs", type=int, default=8)
@@ -388,6 +447,8 @@ def main(argv=None) -> int:
         bench_rft(args)
     elif args.what == "rest":
         bench_rest(args)
+    elif args.what == "node":
+        bench_node(args)
     elif args.what == "campaign":
         bench_campaign(args)
     return 0

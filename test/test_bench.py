@@ -2,6 +2,7 @@
 import re
 
 import numpy as np
+import pytest
 
 from screw_vehicle_sim import bench
 from screw_vehicle_sim.dem.lammps_data import read_lammps_sphere_data
@@ -52,3 +53,14 @@ def test_bench_rest_prints_one_line_per_screw_with_each_drop(capsys):
         for _, mean, _, f_w in entries:
             assert abs(float(mean)) < 2.0 * v_reg
             assert abs(float(f_w) - 1.0) < 0.02
+
+
+def test_bench_node_runs_the_node_on_rft_for_the_simulated_time_asked(capsys):
+    """``bench node``: the node, commanded, steps the RFT craft through the simulated time asked
+    and reports its rate."""
+    pytest.importorskip("rclpy")
+    bench.main(["node", "--sim-s", "0.3"])
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("node "))
+    sim_s = float(re.search(r"sim_s=([0-9.]+)", line).group(1))
+    assert 0.3 <= sim_s < 0.4  # a timer tick steps for up to 10 ms of wall time: some tens of ms of simulation
+    assert float(re.search(r"real_time_factor=([0-9.e+]+)", line).group(1)) > 0.0
