@@ -437,6 +437,15 @@ def main(argv=None) -> int:
     a.add_argument("--work-analysis", default="/tmp/screw_vehicle_sim_analysis_bench",
                    help="where the synthetic recordings are written (kept for the next run)")
     args = ap.parse_args(argv)
+    threads = numba.get_num_threads()  # the benches that run on one thread set it; give it back
+    try:
+        _dispatch(args)
+    finally:
+        numba.set_num_threads(threads)
+    return 0
+
+
+def _dispatch(args) -> None:
     if args.what == "analysis":
         bench_analysis(args)
     elif args.what == "dem":
@@ -451,7 +460,6 @@ def main(argv=None) -> int:
         bench_node(args)
     elif args.what == "campaign":
         bench_campaign(args)
-    return 0
 
 
 if __name__ == "__main__":
