@@ -438,14 +438,19 @@ def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, 
         tipped = [(t, st) for t, st in diag if "craft tipped over" in st.message]
         assert before and all(st.level == DiagnosticStatus.OK and tilt[t] < 5.0 for t, st in diag if t < 1.0)
         assert tipped and all(st.level == DiagnosticStatus.WARN for _, st in tipped)
-        assert 1.0 < tipped[0][0] < 3.0 and tilt[tipped[0][0]] > math.degrees(0.7)
+        assert 1.0 < tipped[0][0] < 3.0
         # the reported tilt is the craft's own, up to the first WARN (beyond it the craft tumbles):
         # its up axis against the world's (it started level), at the message's time
-        # (the message gives it to 0.1 deg)
+        # (the message gives it to 0.1 deg); and the WARN comes with the first message after the
+        # craft's own tilt crossed 0.7 rad, not before and not later
+        own = {}
         for t, _ in diag:
             if t <= tipped[0][0]:
                 k = int(np.argmin(np.abs(np.asarray(sim_t) - t)))
                 assert abs(sim_t[k] - t) < 1e-6 and tilt[t] == pytest.approx(sim_tilt[k], abs=0.06), (t, sim_tilt[k])
+                own[t] = sim_tilt[k]
+        assert own[tipped[0][0]] > math.degrees(0.7)
+        assert all(own[t] <= math.degrees(0.7) for t in own if t < tipped[0][0])
     finally:
         h.close()
 
