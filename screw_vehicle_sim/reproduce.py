@@ -258,16 +258,19 @@ CHECKS = {  # sub-folder: (title, the level of a run, its label, unit scale, the
                  lambda r: r["config_run"]["coupling_steps"], "coupling interval [DEM steps]", 1, max),
 }
 CHECK_TOLERANCE = 0.02  # the issue's bound: halving the interval moves the velocity by under 2 %
+# the state a run ends in that moves its velocity most (nosed down 10 deg, the coarse craft drives
+# some 4 mm/s faster than level, and which it takes varies between beds and between levels)
+CHECK_COVARIATE = ("pitch_angle_end_rad", "end pitch [deg] (positive: nose up)", math.degrees)
 
 
 def check_sections(out: Path, plt) -> list[str]:
     """The report's sections of the width and coupling checks (``out/width``, ``out/coupling``):
     per case and level the runs' mean steady velocity, and each level's difference from the
     reference (``analysis.campaign.level_effects``: paired over the shared beds), with a plot."""
-    from .analysis.campaign import level_effects
+    from .analysis.campaign import covariate_adjusted_effects, level_effects
 
     text: list[str] = []
-    panels = []
+    panels, state_panels = [], []
     for sub, (title, level_of, label, scale, pick) in CHECKS.items():
         rows = load_summaries(out, sub)
         cases: dict[tuple, list[dict]] = {}
@@ -275,9 +278,12 @@ def check_sections(out: Path, plt) -> list[str]:
             cases.setdefault((r["screw"], r["rpm"], r["gravity_m_s2"]), []).append(r)
         for (screw, rpm, g), rs in cases.items():
             values: dict[float, dict[int, float]] = {}
+            state: dict[float, dict[int, float]] = {}
             for r in rs:
                 v = r["steady_velocity_m_s"] if r["steady_reached"] else math.nan
-                values.setdefault(level_of(r), {})[int(r["dir"].rsplit("_s", 1)[1])] = v  # bed seed offset
+                seed = int(r["dir"].rsplit("_s", 1)[1])  # bed seed offset
+                values.setdefault(level_of(r), {})[seed] = v
+                state.setdefault(level_of(r), {})[seed] = CHECK_COVARIATE[2](r.get(CHECK_COVARIATE[0], math.nan))
             ref = pick(values)
             effects = level_effects(values, ref, CHECK_TOLERANCE)
             text += ["", f"## {title}: {screw} at {rpm:g} rpm, g = {g:g} m/s^2", "",
@@ -293,7 +299,12 @@ def check_sections(out: Path, plt) -> list[str]:
                 more = f"; about {e['beds_needed']} beds would tell" if math.isfinite(e["beds_needed"]) else ""
                 how = f"paired, {e['shared']} beds, r = {e['pair_correlation']:.2f}" if e["paired"] else "unpaired"
                 text.append(head + f" {e['difference']:+.1%} ({how}) | {lo:+.1%} .. {hi:+.1%} | {e['verdict']}{more} |")
+            adjusted = covariate_adjusted_effects(values, state, ref, CHECK_TOLERANCE)
+            text += _adjusted_section(adjusted, label, scale)
             panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, effects))
+            if adjusted:
+                state_panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, state, ref,
+                                     adjusted))
     if panels:
         fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
         for ax, (name, label, scale, values, effects) in zip(axes[0], panels):
@@ -312,7 +323,61 @@ def check_sections(out: Path, plt) -> list[str]:
         fig.savefig(out / "checks.png", dpi=110)
         plt.close(fig)
         text += ["", "![checks](checks.png)"]
+    if state_panels:
+        _plot_state_panels(state_panels, out / "checks_end_pitch.png", plt)
+        text += ["", "![the paired differences against the end pitch's](checks_end_pitch.png)"]
     return text
+
+
+def _adjusted_section(adjusted: list[dict], label: str, scale: float) -> list[str]:
+    """The check's table at equal end state (``covariate_adjusted_effects``)."""
+    if not adjusted:
+        return []
+    name = CHECK_COVARIATE[1].split(" [")[0]
+    text = ["", f"At equal {name}: the paired differences regressed on the {name}'s difference "
+            f"(the {name} is an outcome of each run: this separates what the level does to a craft in one "
+            f"attitude from whether it changes the attitude; the table above stays the check's answer)", "",
+            f"| {label} | beds | slope [% per deg] | difference at equal {name} | 95 % interval "
+            f"| verdict (+-{CHECK_TOLERANCE:.0%}) | {name} shift [deg] (95 %) | of the plain difference through it |",
+            "|---|---|---|---|---|---|---|---|"]
+    for a in adjusted:
+        lo, hi = a["adjusted_interval"]
+        slo, shi = a["covariate_shift_interval"]
+        text.append(f"| {a['level'] * scale:.4g} | {a['shared']} | {100 * a['slope']:+.2f} +- {100 * a['slope_sem']:.2f} "
+                    f"| {a['adjusted_difference']:+.1%} (residual sd {a['residual_sd']:.1%}) | {lo:+.1%} .. {hi:+.1%} "
+                    f"| {a['adjusted_verdict']} | {a['covariate_shift']:+.1f} ({slo:+.1f} .. {shi:+.1f}) "
+                    f"| {a['via_covariate']:+.1%} of {a['plain_difference']:+.1%} |")
+    return text
+
+
+def _plot_state_panels(panels: list, path: Path, plt) -> None:
+    """Per check, each level's paired velocity difference from the reference against the end
+    state's difference, with the fitted line: its value at zero is the difference at equal state."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+    for ax, (name, label, scale, values, state, ref, adjusted) in zip(axes[0], panels):
+        ref_mean = float(np.nanmean(list(values[ref].values())))
+        for k, a in enumerate(adjusted):
+            lv = a["level"]
+            seeds = [s for s in values[lv] if s in values[ref] and s in state[lv] and s in state[ref]]
+            dx = np.array([state[lv][s] - state[ref][s] for s in seeds])
+            dy = np.array([values[lv][s] - values[ref][s] for s in seeds]) / ref_mean
+            ax.plot(dx, 100 * dy, "o", color=f"C{k}", ms=4,
+                    label=f"{label.split(' [')[0]} {lv * scale:.4g} - {ref * scale:.4g}")
+            xs = np.linspace(np.nanmin(dx), np.nanmax(dx), 2) if np.isfinite(dx).any() else np.zeros(2)
+            ax.plot(xs, 100 * (a["adjusted_difference"] + a["slope"] * xs), "-", color=f"C{k}", lw=1)
+            lo, hi = a["adjusted_interval"]
+            ax.errorbar([0.0], [100 * a["adjusted_difference"]], yerr=[[100 * (a["adjusted_difference"] - lo)],
+                        [100 * (hi - a["adjusted_difference"])]], fmt="s", color=f"C{k}", capsize=4)
+        ax.axhspan(-100 * CHECK_TOLERANCE, 100 * CHECK_TOLERANCE, color="0.9", zorder=0)
+        ax.axvline(0.0, color="0.6", lw=0.8)
+        ax.set_xlabel(f"difference in {CHECK_COVARIATE[1]}")
+        ax.set_ylabel("paired velocity difference [%]")
+        ax.set_title(f"{name} (square: at equal pitch, 95 %)", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def report(out: Path) -> str:

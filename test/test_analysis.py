@@ -206,6 +206,44 @@ def test_a_level_effect_paired_over_beds_is_resolved_where_the_beds_scatter_far_
     assert apart["beds_needed"] > 12 and abs(apart["interval"][1] - apart["interval"][0]) > 0.04
 
 
+def test_a_level_effect_hidden_by_an_end_state_is_resolved_at_equal_state():
+    """The coupling check's case: each run ends in an attitude (pitch, drawn anew for every run:
+    sd 6 deg) that moves its velocity by -0.7 % a degree, far more than the level does. Paired
+    over 12 beds the plain difference is unresolved; regressed on the pitch difference, a
+    level that adds +0.5 % at equal pitch is *within* 2 % (its effect recovered), one that adds
+    +6 % *differs*, and a level that tilts every run 12 deg further down shows as a pitch shift
+    whose part of the plain difference (+8.4 %) is reported, its effect at equal pitch staying 0."""
+    from screw_vehicle_sim.analysis.campaign import covariate_adjusted_effects, level_effects
+
+    rng = np.random.default_rng(5)
+    n, slope = 12, -0.007
+    bed = 0.058 * np.exp(rng.normal(0.0, 0.03, n))
+
+    def level(effect, pitch_shift=0.0):
+        pitch = rng.normal(-5.0 + pitch_shift, 6.0, n)
+        v = bed * (1 + effect + slope * (pitch + 5.0) + rng.normal(0.0, 0.002, n))
+        return dict(enumerate(v)), dict(enumerate(pitch))
+
+    (v_ref, p_ref), (v_small, p_small), (v_big, p_big), (v_tilt, p_tilt) = (
+        level(0.0), level(0.005), level(0.06), level(0.0, pitch_shift=-12.0))
+    values = {10: v_ref, 5: v_small, 4: v_big, 3: v_tilt}
+    pitch = {10: p_ref, 5: p_small, 4: p_big, 3: p_tilt}
+    plain = {r["level"]: r for r in level_effects({10: v_ref, 5: v_small}, 10)}
+    assert plain[5]["verdict"] == "unresolved"
+    rows = {r["level"]: r for r in covariate_adjusted_effects(values, pitch, 10)}
+    assert set(rows) == {3, 4, 5} and all(r["shared"] == n for r in rows.values())
+    small, big, tilt = rows[5], rows[4], rows[3]
+    assert small["adjusted_verdict"] == "within" and small["adjusted_difference"] == pytest.approx(0.005, abs=0.004)
+    assert small["slope"] == pytest.approx(slope, rel=0.15)
+    assert small["adjusted_difference"] + small["via_covariate"] == pytest.approx(plain[5]["difference"], rel=1e-9)
+    assert big["adjusted_verdict"] == "differs" and big["adjusted_difference"] == pytest.approx(0.06, abs=0.005)
+    lo, hi = tilt["covariate_shift_interval"]
+    assert hi < 0 and lo < -12.0 < hi  # the pitch shift is found and its interval holds the truth
+    assert tilt["via_covariate"] == pytest.approx(0.084, abs=0.04) and abs(tilt["adjusted_difference"]) < 0.01
+    v_ref[0] = math.nan  # no steady state on one bed: left out of the pairs
+    assert covariate_adjusted_effects({10: v_ref, 5: v_small}, pitch, 10)[0]["shared"] == n - 1
+
+
 def test_outputs_are_written(tmp_path):
     rows = [_row(s, EARTH, r, p * r / 60 * 0.7) for s, p in (("P4", 0.04), ("P8", 0.08)) for r in (45, 90)]
     summary = write_outputs(rows, tmp_path)

@@ -81,6 +81,30 @@ def test_the_width_check_reports_each_width_against_the_widest_paired_over_beds(
     assert (tmp_path / "checks.png").stat().st_size > 10_000
 
 
+def test_the_coupling_check_reports_the_difference_at_equal_end_pitch(tmp_path):
+    """Coupling-check runs whose end pitch (drawn anew for each run) moves the velocity by
+    -0.7 % a degree while halving the interval adds +0.3 %: the plain paired difference is
+    unresolved, the one at equal end pitch *within* 2 %, with its plot; runs without an end
+    pitch (the width check's above) give no such table."""
+    import numpy as np
+
+    rng = np.random.default_rng(2)
+    for seed in range(8):
+        bed = 0.058 * (1 + rng.normal(0.0, 0.02))
+        for steps, effect in ((10, 0.0), (5, 0.003)):
+            pitch = math.radians(rng.normal(-5.0, 6.0))
+            v = bed * (1 + effect - 0.007 * (math.degrees(pitch) + 5.0))
+            d = tmp_path / "coupling" / f"P6_60rpm_earth_c{steps}_s{seed}"
+            d.mkdir(parents=True)
+            s = _summary(60.0, 9.81, v, 0.3) | {"pitch_angle_end_rad": pitch}
+            (d / "run.json").write_text(json.dumps({"summary": s, "config": {"bed": {}, "run": {"coupling_steps": steps}}}))
+    md = report(tmp_path)
+    plain, adjusted = [line for line in md.splitlines() if line.startswith("| 5 |")]
+    assert plain.rstrip("| ").split("|")[-1].strip().startswith("unresolved")
+    assert "| 5 | 8 | -0.7" in adjusted and "| +0.3% (residual sd" in adjusted and "| within |" in adjusted
+    assert (tmp_path / "checks_end_pitch.png").stat().st_size > 10_000
+
+
 def test_a_check_runs_each_level_on_each_bed_resumes_and_reports(tmp_path, capsys):
     """``reproduce coupling --seeds 3`` on the RFT terrain (whose coupling interval is its own
     ``rft.interval_s``, so ``coupling_steps`` changes nothing, and which has no bed to seed):

@@ -96,6 +96,11 @@ def gravity_scaling(cond: list[dict], fits: dict[str, dict]) -> list[dict]:
     return out
 
 
+def _verdict(lo: float, hi: float, tolerance: float) -> str:
+    return ("within" if -tolerance <= lo and hi <= tolerance
+            else "differs" if lo > tolerance or hi < -tolerance else "unresolved")
+
+
 def level_effects(values: dict[float, dict[int, float]], reference: float, tolerance: float = 0.02,
                   confidence: float = 0.95) -> list[dict]:
     """How far one setting (bed width, coupling interval: a *level*) moves a figure that repeated
@@ -148,13 +153,63 @@ def level_effects(values: dict[float, dict[int, float]], reference: float, toler
             continue
         half = float(stats.t.ppf(0.5 + confidence / 2, max(dof, 1)) * se)
         lo, hi = diff - half, diff + half
-        verdict = ("within" if -tolerance <= lo and hi <= tolerance
-                   else "differs" if lo > tolerance or hi < -tolerance else "unresolved")
+        verdict = _verdict(lo, hi, tolerance)
         needed = math.nan
         if verdict == "unresolved" and abs(diff) < tolerance and half > 0:
             needed = math.ceil(n * (half / (tolerance - abs(diff))) ** 2)
         row.update(paired=len(shared) >= 3, shared=len(shared), pair_correlation=r_pairs, difference=diff,
                    difference_sem=se, interval=(lo, hi), verdict=verdict, beds_needed=needed)
+    return out
+
+
+def covariate_adjusted_effects(values: dict[float, dict[int, float]], covariate: dict[float, dict[int, float]],
+                               reference: float, tolerance: float = 0.02, confidence: float = 0.95) -> list[dict]:
+    """``level_effects`` split by a state the runs end in that moves the figure more than the
+    level does (the craft's end pitch: nosed down it drives faster, and which attitude a run
+    takes varies from bed to bed and between levels on one bed). Per non-reference level, over
+    the beds both levels share (at least four): the paired differences of the figure (a fraction
+    of the reference mean) regressed on those of the ``covariate``, dy = a + b dx (least squares):
+
+    - ``adjusted_difference`` = a, with its interval (Student t, n - 2) and verdict against
+      ``tolerance``: the level's effect on runs that end in the same state;
+    - ``covariate_shift`` = mean dx, with its interval (t, n - 1): whether the level changes the
+      state itself, and ``via_covariate`` = b mean dx, the part of the plain paired difference
+      that goes through the state (a + b mean dx is that difference, exactly).
+
+    The state is an outcome of the run, not a setting: the adjusted difference answers the first
+    question only; the plain difference stays the answer to "does the level move the figure"."""
+    from scipy import stats
+
+    half = lambda se, dof: float(stats.t.ppf(0.5 + confidence / 2, dof) * se)  # noqa: E731
+    ref = values[reference]
+    ref_values = [v for v in ref.values() if v is not None and math.isfinite(v)]
+    ref_mean = float(np.mean(ref_values)) if ref_values else math.nan
+    out = []
+    for level in sorted(values):
+        if level == reference:
+            continue
+        own, x_own, x_ref = values[level], covariate.get(level, {}), covariate.get(reference, {})
+        shared = sorted(s for s in set(own) & set(ref) & set(x_own) & set(x_ref)
+                        if all(math.isfinite(v) for v in (own[s], ref[s], x_own[s], x_ref[s])))
+        n = len(shared)
+        dy = np.array([own[s] - ref[s] for s in shared]) / ref_mean
+        dx = np.array([x_own[s] - x_ref[s] for s in shared])
+        if n < 4 or not math.isfinite(ref_mean) or dx.std() == 0:
+            continue
+        design = np.column_stack([np.ones(n), dx])
+        (a, b), *_ = np.linalg.lstsq(design, dy, rcond=None)
+        resid = dy - design @ (a, b)
+        cov = float(resid @ resid) / (n - 2) * np.linalg.inv(design.T @ design)
+        se_a = math.sqrt(cov[0, 0])
+        h = half(se_a, n - 2)
+        shift, shift_se = float(dx.mean()), float(dx.std(ddof=1) / math.sqrt(n))
+        hs = half(shift_se, n - 1)
+        out.append(dict(level=level, shared=n, slope=float(b), slope_sem=math.sqrt(cov[1, 1]),
+                        residual_sd=math.sqrt(float(resid @ resid) / (n - 2)),
+                        adjusted_difference=float(a), adjusted_sem=se_a, adjusted_interval=(a - h, a + h),
+                        adjusted_verdict=_verdict(a - h, a + h, tolerance),
+                        covariate_shift=shift, covariate_shift_interval=(shift - hs, shift + hs),
+                        via_covariate=float(b) * shift, plain_difference=float(dy.mean())))
     return out
 
 
