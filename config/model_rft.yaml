@@ -1,6 +1,6 @@
 # A model for the model-versus-measurement workflow (screw_vehicle_sim/diagnosis, docs/diagnosis.md):
 # the craft on the calibrated RFT terrain (run_rft), fast enough to screen a dozen candidate
-# effects over a condition grid in minutes. Coupling interval 4 ms (steady velocity within 1 %
+# effects over a condition grid in minutes. Coupling interval 4 ms (steady velocity within 1.3 %
 # of 2 ms, docs/rft.md) and 1.5 s runs (steady from about 0.3 s; the steady window needs
 # 0.5 s + a half-turn, 0.67 s at 45 rpm): about 0.5 s of one core per run.
 base: run_rft

@@ -7,9 +7,16 @@ materials_file: materials
 terrain: rft
 rft_file: rft_coarse
 rft:
-  interval_s: 0.002             # halving it changes the steady velocity by 0.3 % (docs/rft.md)
+  interval_s: 0.002             # 0.5 ms moves the steady velocity by 1 % or less (docs/rft.md)
 craft:
   screw: P6
+  # RFT samples each triangle at its centroid: the DEM mesh's three radial steps across a flight
+  # leave its velocity 3 % fast; six steps (and 32 segments a turn, fewer than DEM's 48) are
+  # within about 1.5 % of a mesh twice as fine everywhere (docs/rft.md "Facets")
+  screw_mesh:
+    segments_per_turn: 32
+    flight_radial_segments: 6
+    hub_segments: 32
 run:
   rpm: 60
   duration_s: 2.5

@@ -363,7 +363,7 @@ def _summarise(config, series, pitch, model, g, wall_s, info) -> RunResult:
         yaw_drift_rad=float(series["yaw_rad"][-1] - series["yaw_rad"][0]),
         lateral_drift_m=float(x[-1, 1] - x[0, 1]),
         sinkage_m=float(x[0, 2] - x[-1, 2]),
-        pitch_angle_end_rad=float(_pitch_angle(series["orientation"][-1])),
+        pitch_angle_end_rad=float(pitch_angle_rad(series["orientation"][-1])),
         wall_s=wall_s, wall_s_per_sim_s=wall_s / float(t[-1]),
         n_particles_max=int(series["n_particles"].max()), window_shifts=info.get("window_shifts", 0),
         failure=info.get("failure", ""),
@@ -371,7 +371,7 @@ def _summarise(config, series, pitch, model, g, wall_s, info) -> RunResult:
     return RunResult(config, series, summary, st, info)
 
 
-def _pitch_angle(q) -> float:
+def pitch_angle_rad(q) -> float:
     """Nose-up pitch of an orientation (w, x, y, z) [rad] (positive: tilted backwards)."""
     w, x, y, z = q
     return -math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))

@@ -304,11 +304,13 @@ def test_null_twin_accepts_nothing(lab):
 
 
 def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(lab):
-    # a gearbox ratio 4 % above the catalogue's and a lower grain drag both slow the craft and
+    # a gearbox ratio 3 % above the catalogue's and a lower grain drag both slow the craft and
     # cut its power alike on this grid (fingerprint cos -0.95): with the twin's noise, both fits
-    # end within 3 sigma (delta chi2 < 9) of each other. (At 8 % the misfit is 2000: the 5 %
-    # of it the two fingerprints do not share tells them apart, and the truth is picked.)
-    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.04}})
+    # end within 3 sigma (delta chi2 < 9) of each other (flagged under noise draws 1-3; at 4 %
+    # the fits end 4-12 apart, and draw 1 then picks and accepts the grain drag, whose fit ends
+    # 12 below the truth's own chi2: docs/diagnosis.md). (At 8 % the misfit is 2000: the 5 % of
+    # it the two fingerprints do not share tells them apart, and the truth is picked.)
+    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.03}})
     steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
     d = steps[0].diagnosis
     pairs = [set(e["pair"]) for e in d.confounded]

@@ -67,6 +67,38 @@ def test_vertical_plate_dragged_horizontally_follows_the_depth_linear_law():
         assert abs(f[1]) < 1e-9 * sigma
 
 
+@pytest.mark.parametrize("sections", [16, 48])
+def test_a_buried_spinning_cylinder_feels_its_side_friction_and_no_ploughing_whatever_its_facets(sections):
+    """A cylinder (a ``sections``-gon prism, radius 10 mm) buried with its axis 40 mm deep and
+    spun about it: the smooth surface moves along itself everywhere, so RFT gives it no
+    resistance, only the friction of the side pressure, mu k rho g d per area. Its torque per
+    length is then mu k rho g h R^2 n sin(2 pi / n) (the prism's perimeter times its facets'
+    lever arm; the caps cancel between two lengths) and it feels no lift. On the facets' own
+    normals (``crease_deg`` 0) each facet's leading half ploughs: 15 x that torque at 16
+    sections, 7 x at 48, and a lift of newtons."""
+    import trimesh
+
+    from screw_vehicle_sim.dem.mesh import mesh_geometry
+
+    radius, depth, spin = 0.01, 0.04, 6.0
+
+    def wrench(length, **update):
+        tm = trimesh.creation.cylinder(radius=radius, height=length, sections=sections)
+        tm.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))  # axis along x
+        mesh = MeshBody(mesh_geometry(tm.vertices, tm.faces, "hub"), material=0,
+                        position=np.array([0.0, 0.0, -depth]), angular_velocity=np.array([spin, 0.0, 0.0]))
+        return RftTerrain(calibrated(**update), [mesh], (0.0, 0.0, -G)).loads([mesh])[0][0]
+
+    p = calibrated()
+    per_length = (p.friction * p.lateral_pressure_k * p.bulk_density_kg_m3 * G * depth * radius ** 2
+                  * sections * math.sin(2 * math.pi / sections))
+    short, long = wrench(0.05), wrench(0.10)
+    assert -(long[3] - short[3]) / 0.05 == pytest.approx(per_length, rel=0.005)
+    assert abs(long[2]) < 1e-9 and abs(long[4]) < 1e-12 and abs(long[5]) < 1e-12
+    faceted = wrench(0.10, crease_deg=0.0)
+    assert -faceted[3] > 3.0 * -long[3] and faceted[2] > 1.0  # the facets' ploughing: drag and lift
+
+
 def test_above_the_surface_and_at_rest_nothing_and_forces_resist_motion():
     p = RftParams(friction=MU, bulk_density_kg_m3=RHO)
     f, _ = _plate_load(p, (0.04, 0.04, 0.004), 0.01, (0.0, 0.0, -0.02))
@@ -225,3 +257,19 @@ def test_bad_rft_configuration_names_the_field_and_range():
         load_run_config("run_rft", {"terrain": "dem"})
     with pytest.raises(ConfigError, match="rft_file"):
         load_run_config("run_rft", {"rft_file": "materials"})
+
+
+def test_the_mesh_study_prints_each_run_against_the_finest_mesh(capsys):
+    """``python -m screw_vehicle_sim.terrain.mesh_study``: one row a (crease, mesh, case), the
+    triangle count of each mesh, each figure beside its difference from the finest mesh's."""
+    from screw_vehicle_sim.terrain import mesh_study
+
+    assert mesh_study.main(["--cases", "P6:60", "--meshes", "16,1,16", "24,2,24", "--crease", "30",
+                            "--duration", "1.5"]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 30 |")]
+    assert len(rows) == 2
+    coarse, fine = (r.split("|") for r in rows)
+    assert int(coarse[5]) < int(fine[5])  # triangles a screw
+    assert "(" in coarse[6] and "(" not in fine[6] and math.isfinite(float(fine[6]))  # the finest is the reference
+    with pytest.raises(SystemExit):
+        mesh_study.main(["--meshes", "48,3"])  # a mesh needs all three counts

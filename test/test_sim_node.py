@@ -519,7 +519,7 @@ def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, t
     commanded to 60 rpm, drives forward on its ground truth.
 
     The velocity is taken over simulated 1-3.5 s whatever the wall clock did: on run_rft's
-    plate-calibrated medium the craft pitches back as it goes and rears over after some 6 s
+    plate-calibrated medium the craft pitches back as it goes and rears over after some 8 s
     (docs/rft.md), and a slow machine spends that long catching up with its start (CI once:
     17 s)."""
     h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=True)

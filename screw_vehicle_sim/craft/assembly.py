@@ -24,10 +24,21 @@ from .geometry import (CraftBodyParams, MarkerParams, ScrewMount, body_meshes, c
 from .rigid_body import CraftInertia, RotorJoint
 
 
+class ScrewMeshParams(Params):
+    """How finely the screws are meshed (``ScrewParams``' fields of the same names; None: the
+    preset's, sized for DEM contact). RFT samples each triangle at its centroid and wants finer
+    flights than DEM contact does (docs/rft.md "Facets"), so run_rft sets its own."""
+
+    segments_per_turn: int | None = Field(default=None, ge=8, le=720)
+    flight_radial_segments: int | None = Field(default=None, ge=1, le=64)
+    hub_segments: int | None = Field(default=None, ge=8, le=720)
+
+
 class CraftParams(Params):
     """The simulated craft (values the paper does not give are chosen in the field comments)."""
 
     screw: Literal["P4", "P6", "P8"] = "P6"
+    screw_mesh: ScrewMeshParams = Field(default_factory=ScrewMeshParams)
     body: CraftBodyParams = Field(default_factory=CraftBodyParams)
     markers: MarkerParams = Field(default_factory=MarkerParams)
     screw_material: str = "abs"
@@ -58,7 +69,7 @@ def _shifted(inertia_cm, mass, offset):
 
 
 def build_craft(params: CraftParams, table: MaterialTable) -> CraftModel:
-    screw = screw_preset(params.screw)
+    screw = screw_preset(params.screw, **params.screw_mesh.model_dump(exclude_none=True))
     mounts = craft_layout(params.body, screw)
     screw_mat, body_mat = table.index(params.screw_material), table.index(params.body_material)
     screws = [screw_mesh(m.screw, name=f"screw_{m.side}") for m in mounts]

@@ -32,7 +32,7 @@ TWINS = [  # (label, hidden effects, the model under test has the user's plug-in
     ("friction", {"screw_friction": {"delta_friction": 0.08}}, False),
     ("packing", {"bed_packing": {"resistance_scale": 1.4}}, False),
     ("null", {}, False),
-    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.04}}, False),
+    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.03}}, False),
     ("out of library", {"bulldozing": {"drag_coefficient": 60.0}}, False),
     ("out of library, plug-in registered", {"bulldozing": {"drag_coefficient": 60.0}}, True),
 ]

@@ -1,6 +1,6 @@
 """The RFT terrain against our DEM and the paper, case for case.
 
-    python -m screw_vehicle_sim.terrain.compare [--dem docs/reproduction] [--out docs/rft] [--fit-on P6]
+    python -m screw_vehicle_sim.terrain.compare [--dem docs/reproduction] [--out docs/rft] [--fit-on P6] [--attitude]
 
 1. ``plate``: every case of ``reproduce.DEFAULT_CASES`` (P4/P6/P8 over 30-120 rpm at Earth
    gravity, P6 at the paper's lunar and Ceres rpm) on ``run_rft``, whose medium was calibrated
@@ -13,6 +13,9 @@
 Each variant's runs, report and figure go to ``OUT/<variant>/`` (``reproduce`` layout, so a
 variant resumes where it stopped); ``OUT/report.md`` and ``OUT/rft_vs_dem.png`` set them beside
 the DEM runs in ``--dem`` and the paper's figures.
+
+``--attitude`` prints instead the craft's pitch through 12 s runs on both media
+(``attitude_table``, docs/rft.md "The craft's attitude").
 """
 from __future__ import annotations
 
@@ -80,6 +83,9 @@ def fit_on_craft_runs(base: str, dem_rows: list[dict], screw: str) -> tuple[dict
     target = np.array([r["steady_velocity_m_s"] for r in rows])
     sol = least_squares(lambda th: velocities(th) / target - 1.0,
                         x0=[cfg0.rft.penetration_coefficient, cfg0.rft.drag_factor],
+                        # the coarse DEM's P6 hardly slips, which RFT approaches only as its medium
+                        # stiffens without limit: the fit runs to xi's bound (docs/rft.md); wider
+                        # bounds trade xi against the drag factor along a valley of equal misfit
                         bounds=([1.0, 0.1], [200.0, 10.0]), diff_step=0.05, max_nfev=40)
     rms = float(np.sqrt(np.mean(sol.fun**2)))
     log.info("fit on %s: penetration_coefficient %.3g, drag_factor %.3g, RMS velocity error %.1f %%",
@@ -203,6 +209,35 @@ def _scaling_rows(report_md: str) -> dict:
     return out
 
 
+ATTITUDE_TIMES_S = (1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 12)
+
+
+def attitude_table(out: Path, config: str) -> str:
+    """docs/rft.md "The craft's attitude": the nose-up pitch [deg] at ``ATTITUDE_TIMES_S`` of 12 s
+    runs on the plate-calibrated medium (P6 also at half the interval) and on the craft-fitted
+    one (``out/craft_fit``)."""
+    from ..runs import pitch_angle_rad
+
+    fitted = str(out / "craft_fit" / "run_rft_craft_fit.yaml")
+    cases = [("plate medium", config, "P6", 60, {}), ("plate medium", config, "P6", 60, {"half": True}),
+             ("plate medium", config, "P6", 30, {}), ("plate medium", config, "P4", 60, {}),
+             ("plate medium", config, "P8", 60, {}), ("craft-fitted medium", fitted, "P6", 60, {}),
+             ("craft-fitted medium", fitted, "P8", 90, {})]
+    lines = ["| t [s] | " + " | ".join(f"{t:g}" for t in ATTITUDE_TIMES_S) + " |",
+             "|---|" + "---|" * len(ATTITUDE_TIMES_S)]
+    for name, cfg_name, screw, rpm, opt in cases:
+        cfg = load_run_config(cfg_name).with_overrides(screw=screw, rpm=rpm, duration_s=float(ATTITUDE_TIMES_S[-1]))
+        if opt.get("half"):
+            cfg = cfg.model_copy(update={"rft": cfg.rft.model_copy(update={"interval_s": cfg.rft.interval_s / 2})})
+        r = run(cfg, progress=False)
+        t, q = r.series["time_s"], r.series["orientation"]
+        cells = [f"{math.degrees(pitch_angle_rad(q[min(np.searchsorted(t, ts - 1e-9), len(t) - 1)])):.1f}"
+                 if ts <= t[-1] + 1e-9 else "" for ts in ATTITUDE_TIMES_S]
+        label = f"{name}, {screw} {rpm} rpm" + (", `rft.interval_s` halved" if opt.get("half") else "")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.terrain.compare", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -211,8 +246,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("docs") / "rft")
     ap.add_argument("--fit-on", default="P6", choices=["P4", "P6", "P8"])
     ap.add_argument("--inertial", type=float, default=1.0, help="inertial_coefficient of the inertial variant")
+    ap.add_argument("--attitude", action="store_true",
+                    help="instead, the pitch table of long runs on both media (after a comparison has fitted one)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if args.attitude:
+        print(attitude_table(args.out, args.config))
+        return 0
     cases = reproduce.DEFAULT_CASES
     reproduce.run_cases(args.config, cases, args.out / "plate")
     reproduce.report(args.out / "plate")

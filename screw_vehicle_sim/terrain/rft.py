@@ -2,8 +2,9 @@
 
 The medium is a half-space of bulk density ``rho`` under gravity ``g`` with a flat free surface
 at ``surface_z_m``. Every submerged triangle of a mesh (centroid depth ``d`` > 0, outward unit
-normal ``n``, area ``A``, velocity ``v`` from the mesh's rigid motion) feels a local traction,
-summed over the triangles (the superposition of RFT: Li, Zhang & Goldman, Science 2013).
+normal ``n`` of the smooth surface the facets stand for, at the centroid: ``SurfaceElements``;
+area ``A``, velocity ``v`` from the mesh's rigid motion) feels a local traction, summed over
+the triangles (the superposition of RFT: Li, Zhang & Goldman, Science 2013).
 
 1. Resistance of a leading surface (``n . v > 0``), in its *characteristic plane*: the vertical
    plane that holds ``n`` (3D-RFT's choice, Agarwal, Goldman & Kamrin, PNAS 2023: the force on
@@ -91,6 +92,10 @@ class RftParams(Params):
     # regularisation speed; 0: the linearly implicit step alone
     newton_iterations: int = Field(default=6, ge=0, le=50)
     newton_trigger: float = Field(default=0.25, gt=0.0, le=10.0)
+    # neighbouring facets within this angle are one smooth surface: each triangle takes the
+    # smooth normal at its centroid (``SurfaceElements``); 0: the facets' own normals. Above the
+    # 22.5 deg of a 16-gon, below the 90 deg of a box's or a flight's edges.
+    crease_deg: float = Field(default=30.0, ge=0.0, lt=90.0)
     provenance: str = "Li et al. 2013 generic shape, uncalibrated defaults"
 
     def regularization_speed(self, gravity_m_s2: float) -> float:
@@ -293,22 +298,72 @@ def step_leaves_linear_range(c, v, rows, pos, twist_change, reach, submerged, su
     return False
 
 
+@njit(cache=True)
+def smooth_centroid_normals(faces, face_normal, corner_angle, order, starts, cos_crease):
+    """The surface normal at each triangle's centroid on the smooth surface the facets stand
+    for: the mean of its three corner normals, each the angle-weighted mean of the normals of
+    the faces around that corner's vertex that lie within the crease angle of this face's own
+    (``cos_crease``: cosine of it; sharper edges stay sharp). ``order``: the corners (face * 3 +
+    k) sorted by vertex, ``starts``: where each vertex's corners begin in it (CSR)."""
+    m = faces.shape[0]
+    out = np.zeros((m, 3))
+    for f in range(m):
+        for k in range(3):
+            v = faces[f, k]
+            cx = cy = cz = 0.0
+            for i in range(starts[v], starts[v + 1]):
+                g = order[i] // 3
+                d = (face_normal[g, 0] * face_normal[f, 0] + face_normal[g, 1] * face_normal[f, 1]
+                     + face_normal[g, 2] * face_normal[f, 2])
+                if d >= cos_crease:
+                    w = corner_angle[g, order[i] % 3]
+                    cx += w * face_normal[g, 0]
+                    cy += w * face_normal[g, 1]
+                    cz += w * face_normal[g, 2]
+            norm = math.sqrt(cx * cx + cy * cy + cz * cz)
+            out[f, 0] += cx / norm
+            out[f, 1] += cy / norm
+            out[f, 2] += cz / norm
+        norm = math.sqrt(out[f, 0] ** 2 + out[f, 1] ** 2 + out[f, 2] ** 2)
+        out[f] /= norm
+    return out
+
+
 @dataclass(frozen=True)
 class SurfaceElements:
-    """A mesh's triangles in its body frame: centroids, outward unit normals, areas."""
+    """A mesh's triangles in its body frame: centroids, outward unit normals, areas.
+
+    The normal is the smooth surface's at the centroid (``smooth_centroid_normals``), not the
+    facet's, wherever neighbouring facets meet at less than ``crease_deg``: RFT's stress turns
+    on the angle between normal and velocity, and a faceted body of revolution spinning about
+    its axis would otherwise plough grains with every facet's leading half (a 48-gon hub's
+    facets lean 3.75 deg into their motion at their edges, and one-sided RFT sums only the
+    leading halves), a drag that falls only as 1 / segments: docs/rft.md "Facets"."""
 
     centroid_m: np.ndarray
     normal: np.ndarray
     area_m2: np.ndarray
 
     @classmethod
-    def of(cls, vertices, faces) -> "SurfaceElements":
-        v = np.asarray(vertices, float)[np.asarray(faces)]
+    def of(cls, vertices, faces, crease_deg: float = 0.0) -> "SurfaceElements":
+        """``crease_deg`` 0: the facets' own normals."""
+        faces = np.asarray(faces, np.int64)
+        v = np.asarray(vertices, float)[faces]
         cross = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
         double_area = np.linalg.norm(cross, axis=1)
         keep = double_area > 0.0
-        return cls(np.ascontiguousarray(v[keep].mean(axis=1)),
-                   np.ascontiguousarray(cross[keep] / double_area[keep, None]),
+        faces, v, normal = faces[keep], v[keep], cross[keep] / double_area[keep, None]
+        if crease_deg > 0.0:
+            angle = np.empty(faces.shape)  # each triangle's interior angle at each corner
+            for k in range(3):
+                a, b = v[:, (k + 1) % 3] - v[:, k], v[:, (k + 2) % 3] - v[:, k]
+                cos = np.einsum("ij,ij->i", a, b) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+                angle[:, k] = np.arccos(np.clip(cos, -1.0, 1.0))
+            order = np.argsort(faces.ravel(), kind="stable")
+            starts = np.searchsorted(faces.ravel()[order], np.arange(len(vertices) + 1))
+            normal = smooth_centroid_normals(faces, np.ascontiguousarray(normal), angle, order, starts,
+                                             math.cos(math.radians(crease_deg)))
+        return cls(np.ascontiguousarray(v.mean(axis=1)), np.ascontiguousarray(normal),
                    np.ascontiguousarray(0.5 * double_area[keep]))
 
 
@@ -328,7 +383,7 @@ class RftTerrain:
         if params.friction is None:
             raise ValueError("terrain.rft.friction: unresolved (RunConfig.rft_medium takes it from the materials)")
         self.interval_s = params.interval_s
-        self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces) for m in meshes]
+        self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces, params.crease_deg) for m in meshes]
         # the world centroids and velocities of all meshes' triangles in one array each (each mesh
         # works in its rows), so ``linearisation_fails`` reads them in one kernel call
         counts = [len(e.area_m2) for e in self.elements]

@@ -1,4 +1,4 @@
-# RMS relative velocity error of the fit on P6: 7.8 %
+# RMS relative velocity error of the fit on P6: 5.5 %
 # written by python -m screw_vehicle_sim.terrain.compare from run_rft
 materials_file: materials
 materials:
@@ -28,8 +28,8 @@ terrain: rft
 bed: null
 rft_file: null
 rft:
-  penetration_coefficient: 179.82378014289557
-  drag_factor: 8.248340701542741
+  penetration_coefficient: 198.49405164745951
+  drag_factor: 5.670967345834297
   friction: null
   grain_material: glass
   lateral_pressure_k: 0.5
@@ -43,9 +43,14 @@ rft:
   jacobian_every: 4
   newton_iterations: 6
   newton_trigger: 0.25
+  crease_deg: 30.0
   provenance: fitted to the DEM P6 craft runs of docs/reproduction by terrain.compare
 craft:
   screw: P6
+  screw_mesh:
+    segments_per_turn: 32
+    flight_radial_segments: 6
+    hub_segments: 32
   body:
     screw_spacing_m: 0.08
     pontoon_length_m: 0.08

@@ -43,10 +43,15 @@ rft:
   jacobian_every: 4
   newton_iterations: 6
   newton_trigger: 0.25
+  crease_deg: 30.0
   provenance: fitted to DEM plate intrusion in the grains of run_coarse (sphere, d
     = 8 mm, packing 0.604) by terrain.calibrate on 2026-12-14, git bdca55c
 craft:
   screw: P6
+  screw_mesh:
+    segments_per_turn: 32
+    flight_radial_segments: 6
+    hub_segments: 32
   body:
     screw_spacing_m: 0.08
     pontoon_length_m: 0.08
