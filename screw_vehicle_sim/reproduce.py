@@ -266,7 +266,8 @@ CHECK_COVARIATE = ("pitch_angle_end_rad", "end pitch [deg] (positive: nose up)",
 def check_sections(out: Path, plt) -> list[str]:
     """The report's sections of the width and coupling checks (``out/width``, ``out/coupling``):
     per case and level the runs' mean steady velocity, and each level's difference from the
-    reference (``analysis.campaign.level_effects``: paired over the shared beds), with a plot."""
+    reference (``analysis.campaign.level_effects``: paired over the shared beds), with a plot;
+    then the same difference at equal end pitch (``covariate_adjusted_effects``), with its plot."""
     from .analysis.campaign import covariate_adjusted_effects, level_effects
 
     text: list[str] = []
