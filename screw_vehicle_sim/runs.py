@@ -277,6 +277,7 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
     gravity); ``external_load(model)``: any other load on the craft (``craft_sim.ExternalLoadOf``)."""
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
+    revision = git_revision()  # now: a worker's first run would otherwise take it when it ends
     g = rp.gravity_m_s2
     sim = terrain_simulation(config, bed=bed, progress=progress, external_load=external_load)
     craft, model = sim.craft, sim.model
@@ -321,7 +322,7 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
     return _summarise(config, series, pitch, model, g, wall_s,
-                      info=dict(failure=failure, coupling_interval_s=sim.interval_s, git_revision=git_revision(),
+                      info=dict(failure=failure, coupling_interval_s=sim.interval_s, git_revision=revision,
                                 craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts],
                                 **sim.run_info()))
 
