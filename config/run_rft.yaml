@@ -11,7 +11,7 @@ rft:
 craft:
   screw: P6
   # RFT samples each triangle at its centroid: the DEM mesh's three radial steps across a flight
-  # leave its velocity 3 % fast; six steps (and 32 segments a turn, fewer than DEM's 48) are
+  # leave its velocity 4 % fast; six steps (and 32 segments a turn, fewer than DEM's 48) are
   # within about 1.5 % of a mesh twice as fine everywhere (docs/rft.md "Facets")
   screw_mesh:
     segments_per_turn: 32
