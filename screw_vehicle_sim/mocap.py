@@ -4,7 +4,7 @@ Each frame (at ``rate_hz``) every marker is seen with Gaussian position noise or
 (independently, probability ``dropout_probability``). The rigid body is solved only from at
 least ``min_markers`` seen markers (Motive's "minimum marker count"; with three markers on the
 craft one occlusion loses the body for that frame), by a least-squares fit of the marker
-template (Kabsch, ``scipy.spatial.transform.Rotation.align_vectors``). Its pose is that of the
+template (Kabsch, ``analysis.trajectory.kabsch_rotations``). Its pose is that of the
 rigid body's pivot, which Motive puts at the markers' centroid when the asset is created, with
 the orientation the craft had then (level, heading +x: the craft frame). Frames are delivered
 ``latency_s`` after the exposure; drivers stamp them on arrival (vrpn_mocap's default) or at the
@@ -20,9 +20,10 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field
-from scipy.spatial.transform import Rotation
 
+from .analysis.trajectory import kabsch_rotations
 from .config import Params
+from .dem.integrate import matrix_quaternion
 
 
 class MocapParams(Params):
@@ -90,10 +91,11 @@ class MocapCamera:
         if seen.sum() < self.params.min_markers:
             return None
         m, t = measured_m[seen], self.template[seen]
-        rot, _ = Rotation.align_vectors(m - m.mean(axis=0), t - t.mean(axis=0))
-        position = m.mean(axis=0) + rot.apply(self.pivot - t.mean(axis=0))
-        x, y, z, w = rot.as_quat()
-        return position, np.array([w, x, y, z])
+        m_c, t_c = m.mean(axis=0), t.mean(axis=0)
+        # the analysis's own Kabsch solver: scipy's align_vectors costs some 0.1 ms a frame,
+        # a tenth of the node's step on the fast terrain
+        R = kabsch_rotations(t - t_c, (m - m_c)[None])[0]
+        return m_c + R @ (self.pivot - t_c), matrix_quaternion(R)
 
     def delivered(self, time_s: float) -> list[MocapFrame]:
         """Frames whose latency has elapsed by ``time_s``, oldest first."""

@@ -191,6 +191,7 @@ class SimNode(Node):
         self.camera = MocapCamera(p.mocap, self.sim.model.markers_m)
         self.rpm_limit = self.sim.drives.params.motor.no_load_rpm
         self.counts_per_rev = self.sim.drives.params.host_cpr  # as the host converts ticks
+        self._resolved = {role: self.resolve_topic_name(t.name) for role, t in self.topics.items()}
         self.recorder = self._open_recorder() if p.record else None
         self.pub = {role: self.create_publisher(t.type, t.name, t.qos)
                     for role, t in self.topics.items() if t.direction == "out"}
@@ -259,8 +260,8 @@ class SimNode(Node):
             "bed_seed": str(cfg.bed.seed) if cfg is not None and cfg.bed is not None else "",
             "simulation": p.simulation, "time_base": "simulation time (log_time = header stamps)",
         })
-        for t in topics(p.tracker_name).values():
-            rec.add_channel(self.resolve_topic_name(t.name), type_name(t.type), qos_yaml(t.qos))
+        for role, t in self.topics.items():
+            rec.add_channel(self._resolved[role], type_name(t.type), qos_yaml(t.qos))
         return rec
 
     def _on_set_parameters(self, changes):
@@ -282,9 +283,10 @@ class SimNode(Node):
             self.get_logger().warning(f"{text} (logged once; counted in /diagnostics as {kind})")
 
     def _record(self, role: str, msg, time_s: float) -> None:
+        """Write ``msg`` (a message, or its serialized bytes) to the recording, if any."""
         if self.recorder is not None:
-            self.recorder.write(self.resolve_topic_name(self.topics[role].name), serialize_message(msg),
-                                int(round(time_s * 1e9)))
+            data = msg if isinstance(msg, bytes) else serialize_message(msg)
+            self.recorder.write(self._resolved[role], data, int(round(time_s * 1e9)))
 
     def _on_rpm_command(self, msg: Float64MultiArray) -> None:
         self._record("rpm_command", msg, self.sim.time_s)
@@ -387,6 +389,10 @@ class SimNode(Node):
         self._publish()
 
     def _send(self, role: str, msg, time_s: float) -> None:
+        # serialized once, for the recording and the publisher both (rclpy publishes bytes as
+        # they are): some 40 % of the node's cost per message on the fast terrain
+        if self.recorder is not None:
+            msg = serialize_message(msg)
         try:
             self.pub[role].publish(msg)
         except Exception:  # noqa: BLE001 - rclpy's RCLError once a signal has shut the context down

@@ -23,17 +23,16 @@ def coarse(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def bed_recording(coarse, tmp_path_factory):
-    """A node recording (MCAP) of the craft driving at 60 rpm for 3 s on the ``coarse`` bed, the
-    host following /clock at 30 Hz; markers with 0.2 mm noise and 5 % dropouts per marker.
-    3 s, not 2: the 8 mm grains make the velocity swing +-25 % within a turn, and the steady
-    window needs 0.5 s of half-turn windows agreeing. Made once per session: about 6 minutes."""
-    from screw_vehicle_sim.craft_sim import BedSimulation
+def node_recording(tmp_path_factory):
+    """A node recording (MCAP) of the craft driving at 60 rpm for 3 s on the fast terrain
+    (run_rft), the host following /clock at 30 Hz; markers with 0.2 mm noise and 5 % dropouts
+    per marker. The analysis reads a recording the same whatever terrain made it; RFT makes
+    it in seconds where the coarse DEM bed took 5-10 minutes (the node on the DEM bed:
+    test_sim_node)."""
     from screw_vehicle_sim.demo import run_demo
 
-    cfg, bed = coarse
-    out = tmp_path_factory.mktemp("bed_recording")
-    sim = BedSimulation(cfg, bed=bed, progress=False)
-    record, _, _ = run_demo(out, [(0.0, 60.0)], 3.0, simulation="bed", prepared=sim, analyze=False,
-                            node_params={"mocap.dropout_probability": 0.05, "mocap.seed": 11})
+    out = tmp_path_factory.mktemp("node_recording")
+    record, _, _ = run_demo(out, [(0.0, 60.0)], 3.0, simulation="bed", analyze=False,
+                            node_params={"run_config": "run_rft", "mocap.dropout_probability": 0.05,
+                                         "mocap.seed": 11})
     return record

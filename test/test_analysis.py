@@ -19,16 +19,10 @@ EARTH = 9.81
 
 # ------------------------------------------------------------------ on the node's recordings
 
-# The coarse bed's 8 mm grains make the craft's velocity swing by +-15 % even over half-turn
-# windows (a slow stick-slip of the whole craft), so on it the steady band is 20 %, not the
-# default 10 % that suits the lab's 2 mm beads.
-COARSE_STEADY = SteadyParams(tolerance=0.2)
-
-
 @pytest.fixture(scope="module")
-def trial(bed_recording):
-    rec = read_recording(bed_recording)
-    return rec, analyze_trial(rec, conditions_from_recording(rec), COARSE_STEADY)
+def trial(node_recording):
+    rec = read_recording(node_recording)
+    return rec, analyze_trial(rec, conditions_from_recording(rec), SteadyParams())
 
 
 def test_velocity_from_noisy_dropout_markers_matches_ground_truth_within_1_percent(trial):
@@ -58,15 +52,16 @@ def test_the_steady_window_excludes_the_start_up(trial):
     assert row["steady_end_s"] == pytest.approx(gt.t_s[-1], abs=0.05)
 
 
-def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(trial, coarse):
+def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(trial):
     """The node's camera: pose = the markers' centroid of the true pose, exposed latency_s
     before its stamp; marker noise 0.2 mm per axis."""
     from screw_vehicle_sim.craft.assembly import build_craft
     from screw_vehicle_sim.dem.integrate import quat_matrix
     from screw_vehicle_sim.dem.params import material_table
+    from screw_vehicle_sim.runs import load_run_config
 
     rec, _ = trial
-    cfg, _ = coarse
+    cfg = load_run_config("run_rft")
     pivot = build_craft(cfg.craft, material_table(cfg.materials)).markers_m.mean(axis=0)
     gt = rec.ground_truth
     true_pivot = np.array([v[:3] + quat_matrix(v[6:10]) @ pivot for v in gt.values])
@@ -77,7 +72,7 @@ def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(tri
     print(f"\nmocap pose error: rms {1e3 * np.sqrt((err ** 2).mean()):.3f} mm over {ok.sum()} poses")
     assert np.abs(err).max() < 1e-3
     x = rec.pose.values[:, 0]
-    assert x[-1] - x[0] > 0.1  # 3 s at about 60 mm/s
+    assert x[-1] - x[0] > 0.06  # 3 s at some 30 mm/s (P6 at 60 rpm on run_rft: 34 mm/s steady)
     m0 = rec.markers.values[:, 0, 0]
     m0 = m0[np.isfinite(m0)]
     assert m0[-1] - m0[0] == pytest.approx(x[-1] - x[0], abs=0.005)
@@ -260,22 +255,22 @@ def test_an_unknown_mapping_names_the_known_ones():
         topic_roles("optitrack_v9")
 
 
-def test_a_mapping_pointing_at_the_wrong_type_is_refused(bed_recording):
+def test_a_mapping_pointing_at_the_wrong_type_is_refused(node_recording):
     with pytest.raises(RecordingError, match=r"/sim/ground_truth/odom holds nav_msgs/msg/Odometry.*PoseStamped"):
-        read_recording(bed_recording, {"mocap_pose": "/sim/ground_truth/odom"})
+        read_recording(node_recording, {"mocap_pose": "/sim/ground_truth/odom"})
 
 
-def test_a_recording_without_marker_or_pose_topics_says_what_it_has(bed_recording):
-    rec = read_recording(bed_recording, {"encoders": "/screw_vehicle/encoders", "markers": ["/no/such/marker"]})
+def test_a_recording_without_marker_or_pose_topics_says_what_it_has(node_recording):
+    rec = read_recording(node_recording, {"encoders": "/screw_vehicle/encoders", "markers": ["/no/such/marker"]})
     with pytest.raises(RecordingError, match=r"no marker or rigid-body pose.*/screw_vehicle/encoders"):
         analyze_trial(rec, conditions_from_recording(rec))
 
 
-def test_a_short_recording_reports_no_steady_window(bed_recording, tmp_path):
-    rec = read_recording(bed_recording)
+def test_a_short_recording_reports_no_steady_window(node_recording, tmp_path):
+    rec = read_recording(node_recording)
     keep = rec.markers.t_s < 0.4
     rec.markers.t_s, rec.markers.values = rec.markers.t_s[keep], rec.markers.values[keep]
-    row = analyze_trial(rec, conditions_from_recording(rec), COARSE_STEADY)
+    row = analyze_trial(rec, conditions_from_recording(rec), SteadyParams())
     assert not row["steady_reached"] and "window" in row["steady_note"] and math.isnan(row["velocity_m_s"])
 
 
@@ -310,14 +305,14 @@ def test_a_trial_in_which_the_craft_tips_over_is_flagged_not_measured():
     assert tip["max_tilt_rad"] == pytest.approx(1.5 * (t[-1] - 2.0), abs=1e-6)
 
 
-def test_a_truncated_recording_warns_and_gives_the_readable_part(bed_recording, tmp_path, caplog):
-    data = bed_recording.read_bytes()
+def test_a_truncated_recording_warns_and_gives_the_readable_part(node_recording, tmp_path, caplog):
+    data = node_recording.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: int(0.7 * len(data))])
     rec = read_recording(cut)
     assert rec.truncated and any("ends early" in w for w in rec.warnings)
     assert "ends early" in caplog.text
-    full = read_recording(bed_recording)
+    full = read_recording(node_recording)
     assert 0.3 * len(full.markers) < len(rec.markers) < len(full.markers)
     row = analyze_trial(rec, conditions_from_recording(rec))
     assert row["truncated"] and row["frames"] == len(rec.markers)
@@ -352,14 +347,13 @@ def test_time_jumps_and_extra_topics_are_tolerated_and_reported(tmp_path):
     np.testing.assert_allclose(r.pose.values[:, 0], 0.05 * r.pose.t_s, atol=1e-12)
 
 
-def test_the_cli_analyses_a_rosbag2_folder_like_a_file(bed_recording, tmp_path, capsys):
+def test_the_cli_analyses_a_rosbag2_folder_like_a_file(node_recording, tmp_path, capsys):
     from screw_vehicle_sim.cli import main
 
     bag = tmp_path / "bag"
     bag.mkdir()
-    shutil.copy(bed_recording, bag / "bag_0.mcap")
-    assert main(["-q", "analyze", str(bed_recording), str(bag), "--out", str(tmp_path / "out"), "--workers", "1",
-                 "--steady-tolerance", "0.2"]) == 0
+    shutil.copy(node_recording, bag / "bag_0.mcap")
+    assert main(["-q", "analyze", str(node_recording), str(bag), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "2 trials in 1 conditions" in out and "travel ratio" in out
     from screw_vehicle_sim.analysis.campaign import read_trials_csv

@@ -186,8 +186,8 @@ def test_the_papers_experiments_load_as_a_measurement_set():
     assert m.sem()[i, 0] == pytest.approx(1.9e-3)
 
 
-def test_recordings_load_through_the_analysis_pipeline(bed_recording):
-    m = MeasurementSet.from_recordings([bed_recording])
+def test_recordings_load_through_the_analysis_pipeline(node_recording):
+    m = MeasurementSet.from_recordings([node_recording])
     assert m.conditions == [{"screw": "P6", "rpm": 60.0, "gravity": "earth"}]
     assert m.n.tolist() == [[1, 1]] and np.all(np.isfinite(m.mean)) and m.mean[0, 0] > 0
 

@@ -12,16 +12,22 @@ def _world(rot: Rotation, x):
     return rot.apply(TEMPLATE) + x
 
 
-def test_noise_free_pose_is_the_pivot_pose():
-    cam = MocapCamera(MocapParams(noise_std_m=0.0, dropout_probability=0.0, latency_s=0.0), TEMPLATE)
-    rot = Rotation.from_euler("zyx", [0.7, -0.2, 0.1])
+def test_noise_free_pose_is_the_pivot_pose_at_any_attitude():
+    """Near half-turns about each axis as well (each a branch of the matrix-to-quaternion
+    conversion): a pose the craft has only upside down, but the camera must not care."""
     x = np.array([0.3, -0.1, 0.05])
-    assert cam.capture(0.0, _world(rot, x))
-    (frame,) = cam.delivered(0.0)
-    pos, q = frame.pose
-    np.testing.assert_allclose(pos, x + rot.apply(TEMPLATE.mean(axis=0)), atol=1e-12)  # pivot: centroid
-    qx, qy, qz, qw = rot.as_quat()
-    assert abs(np.dot(q, [qw, qx, qy, qz])) == pytest.approx(1.0, abs=1e-12)
+    rotations = [Rotation.from_euler("zyx", [0.7, -0.2, 0.1]), Rotation.identity(),
+                 *(Rotation.from_rotvec(3.1 * np.eye(3)[k] + [0.01, -0.02, 0.03]) for k in range(3)),
+                 *Rotation.random(20, random_state=5)]
+    for rot in rotations:
+        cam = MocapCamera(MocapParams(noise_std_m=0.0, dropout_probability=0.0, latency_s=0.0), TEMPLATE)
+        assert cam.capture(0.0, _world(rot, x))
+        (frame,) = cam.delivered(0.0)
+        pos, q = frame.pose
+        np.testing.assert_allclose(pos, x + rot.apply(TEMPLATE.mean(axis=0)), atol=1e-12)  # pivot: centroid
+        qx, qy, qz, qw = rot.as_quat()
+        assert q[0] >= 0.0 and np.linalg.norm(q) == pytest.approx(1.0, abs=1e-12)
+        assert abs(np.dot(q, [qw, qx, qy, qz])) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_rate_noise_dropouts_and_latency():

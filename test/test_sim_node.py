@@ -1,9 +1,10 @@
 """The ROS 2 node, launchless: real rclpy, in-process executors (ros_interfaces.md section 4.2).
 
-All tests here use the stand simulation (screws in air, about 1000 times faster than the
-bed); the craft driving on the bed is recorded once (``conftest.bed_recording``) and checked
-in test_analysis.py. The MCAP tests read the node's recording back
-with rosbags and with the mcap reader; the crash tests run the node as a process.
+Most tests here use the stand simulation (screws in air, about 1000 times faster than the
+DEM bed); the last ones run the node on the RFT terrain (paced) and on the DEM bed (0.15 s);
+the craft driving on RFT is recorded once (``conftest.node_recording``) and checked in
+test_analysis.py. The MCAP tests read the node's recording back with rosbags and with the
+mcap reader; the crash tests run the node as a process.
 """
 import math
 import os
@@ -513,25 +514,29 @@ def test_the_interface_table_lists_every_topic_with_its_type():
         assert all(n.lstrip("/") in {t.name.lstrip("/") for t in topics("screw_craft").values()} for n in names), role
 
 
-def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, tmp_path):
-    """The node on the fast terrain (run_rft), paced to wall time: once it has caught up with
-    its start (compilation), it keeps within 10 % of real time over 3 s, and the craft,
-    commanded to 60 rpm, drives forward on its ground truth.
+def test_on_the_rft_terrain_the_paced_node_keeps_real_time_as_far_as_the_machine_can_and_the_craft_drives(
+        ctx, tmp_path):
+    """The node on the fast terrain (run_rft): its own speed unpaced is measured first (1 s
+    simulated, once past its start's compilation), then, paced to wall time over 3 s, it runs
+    within 10 % of real time where that speed allows it and at that speed where it does not
+    (a slow machine: CI once ran it at 0.83 x), never ahead; and the craft, commanded to
+    60 rpm, drives forward on its ground truth.
 
     The velocity is taken over simulated 1-3.5 s whatever the wall clock did: on run_rft's
     plate-calibrated medium the craft pitches back as it goes and rears over after some 8 s
-    (docs/rft.md), and a slow machine spends that long catching up with its start (CI once:
-    17 s)."""
-    h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=True)
+    (docs/rft.md)."""
+    h = Harness(ctx, tmp_path, listen=("ground_truth",), simulation="bed", run_config="run_rft", real_time=False)
     try:
-        end = time.monotonic() + 30.0
-        while (h.t < 0.5 or h.node.lag_s > 0.05) and time.monotonic() < end:  # caught up with its start
-            h.run_until(h.t + 0.1, command=(60.0, 60.0))
+        h.run_until(0.5, command=(60.0, 60.0))  # past the start's compilation
+        w0, t0 = time.monotonic(), h.t
+        h.run_until(t0 + 1.0, command=(60.0, 60.0))
+        unpaced = (h.t - t0) / (time.monotonic() - w0)
+        assert h.node.set_parameters([Parameter("real_time", value=True)])[0].successful
         w0, t0 = time.monotonic(), h.t
         h.run_until(t0 + 3.0, command=(60.0, 60.0))
         rtf = (h.t - t0) / (time.monotonic() - w0)
-        print(f"\nnode on RFT paced to real time: real-time factor {rtf:.3f} (model alone: bench rft)")
-        assert 0.9 < rtf < 1.1
+        print(f"\nnode on RFT: real-time factor {unpaced:.3f} unpaced, {rtf:.3f} paced to real time")
+        assert 0.9 * min(1.0, unpaced) < rtf < 1.1
         h.drain()
         odom = h.got["ground_truth"]
         x = np.array([m.pose.pose.position.x for m in odom])
@@ -539,5 +544,28 @@ def test_on_the_rft_terrain_the_node_keeps_real_time_and_the_craft_drives(ctx, t
         driving = (t > 1.0) & (t < 3.5)
         v = np.polyfit(t[driving], x[driving], 1)[0]
         assert 0.2 * 0.06 < v < 0.06  # forward, slower than the no-slip 60 mm/s
+    finally:
+        h.close()
+
+
+def test_on_the_dem_bed_the_node_runs_the_grains_and_they_catch_the_falling_craft(ctx, tmp_path, coarse):
+    """The node on the coarse DEM bed (conftest.coarse, shared with test_craft_runs), 0.15 s
+    simulated: the craft starts above the grains and falls onto them, and they stop its fall
+    (free fall would sink it at 1.5 m/s by then, the grains leave it under a quarter of its
+    fastest sinking); its diagnostics count the bed's grains."""
+    from screw_vehicle_sim.craft_sim import BedSimulation
+
+    cfg, bed = coarse
+    sim = BedSimulation(cfg, bed=bed, progress=False)
+    h = Harness(ctx, tmp_path, listen=("ground_truth", "diagnostics"), built=sim, simulation="bed",
+                diagnostics_period_s=0.05)
+    try:
+        h.run_until(0.15, command=(60.0, 60.0))
+        h.drain()
+        vz = np.array([m.twist.twist.linear.z for m in h.got["ground_truth"]])  # body frame: the craft is level
+        print(f"\nsinking: fastest {vz.min():.3f} m/s, at {h.t:.3f} s {vz[-1]:.3f} m/s")
+        assert vz.min() < -0.1 and vz[-1] > 0.25 * vz.min()
+        counts = {int({kv.key: kv.value for kv in m.status[0].values}["particles"]) for m in h.got["diagnostics"]}
+        assert h.got["diagnostics"] and counts == {sim.n_particles} and sim.n_particles > 4000
     finally:
         h.close()

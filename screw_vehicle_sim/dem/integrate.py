@@ -175,6 +175,29 @@ def quat_matrix(q) -> np.ndarray:
     return rotation_matrix(np.asarray(q, float))
 
 
+@njit(cache=True)
+def matrix_quaternion(R) -> np.ndarray:
+    """The unit quaternion (w, x, y, z), w >= 0, of a rotation matrix: ``rotation_matrix``'s
+    inverse. Shepperd's method: from the largest of the trace and the diagonal, so no
+    division is by a small number whatever the angle."""
+    t = R[0, 0] + R[1, 1] + R[2, 2]
+    q = np.empty(4)
+    if t >= R[0, 0] and t >= R[1, 1] and t >= R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + t)
+        q[0], q[1], q[2], q[3] = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] >= R[1, 1] and R[0, 0] >= R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q[0], q[1], q[2], q[3] = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] >= R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q[0], q[1], q[2], q[3] = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q[0], q[1], q[2], q[3] = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    q /= math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return q if q[0] >= 0.0 else -q
+
+
 def cross3(a, b) -> np.ndarray:
     """a x b of two 3-vectors (numpy's cross costs ~50 us a call in the per-interval craft code)."""
     a0, a1, a2 = a
