@@ -304,8 +304,7 @@ def check_sections(out: Path, plt) -> list[str]:
             text += _adjusted_section(adjusted, label, scale)
             panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, effects))
             if adjusted:
-                state_panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, state, ref,
-                                     adjusted))
+                state_panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, ref, adjusted))
     if panels:
         fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
         for ax, (name, label, scale, values, effects) in zip(axes[0], panels):
@@ -355,13 +354,9 @@ def _plot_state_panels(panels: list, path: Path, plt) -> None:
     """Per check, each level's paired velocity difference from the reference against the end
     state's difference, with the fitted line: its value at zero is the difference at equal state."""
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
-    for ax, (name, label, scale, values, state, ref, adjusted) in zip(axes[0], panels):
-        ref_mean = float(np.nanmean(list(values[ref].values())))
+    for ax, (name, label, scale, ref, adjusted) in zip(axes[0], panels):
         for k, a in enumerate(adjusted):
-            lv = a["level"]
-            seeds = [s for s in values[lv] if s in values[ref] and s in state[lv] and s in state[ref]]
-            dx = np.array([state[lv][s] - state[ref][s] for s in seeds])
-            dy = np.array([values[lv][s] - values[ref][s] for s in seeds]) / ref_mean
+            lv, dx, dy = a["level"], np.asarray(a["covariate_differences"]), np.asarray(a["differences"])
             ax.plot(dx, 100 * dy, "o", color=f"C{k}", ms=4,
                     label=f"{label.split(' [')[0]} {lv * scale:.4g} - {ref * scale:.4g}")
             xs = np.linspace(np.nanmin(dx), np.nanmax(dx), 2) if np.isfinite(dx).any() else np.zeros(2)

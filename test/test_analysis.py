@@ -230,6 +230,8 @@ def test_a_level_effect_hidden_by_an_end_state_is_resolved_at_equal_state():
     small, big, tilt = rows[5], rows[4], rows[3]
     assert small["adjusted_verdict"] == "within" and small["adjusted_difference"] == pytest.approx(0.005, abs=0.004)
     assert small["slope"] == pytest.approx(slope, rel=0.15)
+    assert np.polyfit(small["covariate_differences"], small["differences"], 1) == pytest.approx(
+        [small["slope"], small["adjusted_difference"]], rel=1e-9)  # the pairs it hands back are the fit's
     assert small["adjusted_difference"] + small["via_covariate"] == pytest.approx(plain[5]["difference"], rel=1e-9)
     assert big["adjusted_verdict"] == "differs" and big["adjusted_difference"] == pytest.approx(0.06, abs=0.005)
     lo, hi = tilt["covariate_shift_interval"]

@@ -174,7 +174,8 @@ def covariate_adjusted_effects(values: dict[float, dict[int, float]], covariate:
       ``tolerance``: the level's effect on runs that end in the same state;
     - ``covariate_shift`` = mean dx, with its interval (t, n - 1): whether the level changes the
       state itself, and ``via_covariate`` = b mean dx, the part of the plain paired difference
-      that goes through the state (a + b mean dx is that difference, exactly).
+      that goes through the state (a + b mean dx is that difference, exactly);
+    - ``differences`` and ``covariate_differences``: the pairs (dy, dx) themselves, bed by bed.
 
     The state is an outcome of the run, not a setting: the adjusted difference answers the first
     question only; the plain difference stays the answer to "does the level move the figure"."""
@@ -209,7 +210,8 @@ def covariate_adjusted_effects(values: dict[float, dict[int, float]], covariate:
                         adjusted_difference=float(a), adjusted_sem=se_a, adjusted_interval=(a - h, a + h),
                         adjusted_verdict=_verdict(a - h, a + h, tolerance),
                         covariate_shift=shift, covariate_shift_interval=(shift - hs, shift + hs),
-                        via_covariate=float(b) * shift, plain_difference=float(dy.mean())))
+                        via_covariate=float(b) * shift, plain_difference=float(dy.mean()),
+                        differences=dy.tolist(), covariate_differences=dx.tolist()))
     return out
 
 
