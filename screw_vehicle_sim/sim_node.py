@@ -220,8 +220,9 @@ class SimNode(Node):
         self._max_tilt_rad = (self.run_config.run.steady.max_tilt_rad if self.run_config is not None
                               else SteadyParams().max_tilt_rad)
         self._tipped_warned = False
-        # as fast as the executor allows; each callback steps for at most a few ms so commands get in
-        self.create_timer(0.0 if not p.real_time else 0.005, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        # each callback steps for at most some 10 ms, so commands get in
+        self._step_timer = self.create_timer(self._tick_period_s(p.real_time), self._tick,
+                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(
             f"{p.simulation} simulation ready: step {self.sim.interval_s:.3g} s, {self.sim.n_particles} particles, "
             f"recording to {self.recorder.path if self.recorder else '(off)'}")
@@ -270,10 +271,18 @@ class SimNode(Node):
         for c in changes:
             if c.name == "real_time" and not isinstance(c.value, bool):
                 return SetParametersResult(successful=False, reason="real_time: true or false")
-        if any(c.name == "real_time" for c in changes):
-            self._pace0 = (time.monotonic(), self.sim.time_s)
-            self._behind_warned = False
+        for c in changes:
+            if c.name == "real_time":
+                self._pace0 = (time.monotonic(), self.sim.time_s)
+                self._behind_warned = False
+                self._step_timer.timer_period_ns = int(round(1e9 * self._tick_period_s(c.value)))
         return SetParametersResult(successful=True)
+
+    @staticmethod
+    def _tick_period_s(real_time: bool) -> float:
+        """Unpaced, as fast as the executor allows; paced, every 5 ms (a tick ahead of wall time
+        returns at once, so a shorter period would only spin a core)."""
+        return 0.005 if real_time else 0.0
 
     # ------------------------------------------------------------------ input
     def _problem(self, kind: str, text: str) -> None:

@@ -457,7 +457,9 @@ def test_a_craft_that_tips_over_is_reported_in_the_diagnostics_and_the_log(ctx, 
 
 
 def test_structural_parameters_are_read_only_and_pacing_can_change(ctx, tmp_path):
-    h = Harness(ctx, tmp_path, record=False)
+    # publishing little, so that the paced node's own work is a small share of a core
+    h = Harness(ctx, tmp_path, listen=(), record=False, clock_period_s=0.01, encoder_rate_hz=10.0,
+                ground_truth_rate_hz=10.0, **{"mocap.rate_hz": 10.0})
     try:
         assert not h.node.set_parameters([Parameter("screw", value="P4")])[0].successful
         w0 = time.monotonic()
@@ -465,9 +467,13 @@ def test_structural_parameters_are_read_only_and_pacing_can_change(ctx, tmp_path
         assert h.t > 0.6
         assert h.node.set_parameters([Parameter("real_time", value=True)])[0].successful
         assert not h.node.set_parameters([Parameter("real_time", value="yes")])[0].successful
-        t0, w0 = h.t, time.monotonic()
+        t0, w0, cpu0 = h.t, time.monotonic(), time.process_time()
         h.spin_until(lambda: time.monotonic() - w0 > 0.5)
         assert h.t - t0 == pytest.approx(time.monotonic() - w0, abs=0.1)  # paced to wall time
+        # and idle between its ticks, the stand being far faster than real time: not spinning a
+        # core (measured: 0.18 of a core; 0.7, the other cores busy, when the tick's timer kept
+        # the unpaced start's zero period)
+        assert time.process_time() - cpu0 < 0.4 * (time.monotonic() - w0)
     finally:
         h.close()
 
