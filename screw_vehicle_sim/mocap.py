@@ -92,8 +92,7 @@ class MocapCamera:
             return None
         m, t = measured_m[seen], self.template[seen]
         m_c, t_c = m.mean(axis=0), t.mean(axis=0)
-        # the analysis's own Kabsch solver: scipy's align_vectors costs some 0.1 ms a frame,
-        # a tenth of the node's step on the fast terrain
+        # the analysis's own Kabsch solver (scipy's align_vectors took some 0.1 ms more a frame)
         R = kabsch_rotations(t - t_c, (m - m_c)[None])[0]
         return m_c + R @ (self.pivot - t_c), matrix_quaternion(R)
 

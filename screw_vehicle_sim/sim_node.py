@@ -398,8 +398,7 @@ class SimNode(Node):
         self._publish()
 
     def _send(self, role: str, msg, time_s: float) -> None:
-        # serialized once, for the recording and the publisher both (rclpy publishes bytes as
-        # they are): some 40 % of the node's cost per message on the fast terrain
+        # serialized once, for the recording and the publisher both (rclpy publishes bytes as they are)
         if self.recorder is not None:
             msg = serialize_message(msg)
         try:
