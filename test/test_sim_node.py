@@ -522,9 +522,9 @@ def test_the_interface_table_lists_every_topic_with_its_type():
 
 def test_on_the_rft_terrain_the_paced_node_keeps_real_time_as_far_as_the_machine_can_and_the_craft_drives(
         ctx, tmp_path):
-    """The node on the fast terrain (run_rft): its own speed unpaced is measured first (1 s
+    """The node on the fast terrain (run_rft): its own speed unpaced is measured first (1.5 s
     simulated, once past its start's compilation), then, paced to wall time over 3 s, it runs
-    within 10 % of real time where that speed allows it and at that speed where it does not
+    within 10 % of real time where that speed allows it and near that speed where it does not
     (a slow machine: CI once ran it at 0.83 x), never ahead; and the craft, commanded to
     60 rpm, drives forward on its ground truth.
 
@@ -535,14 +535,16 @@ def test_on_the_rft_terrain_the_paced_node_keeps_real_time_as_far_as_the_machine
     try:
         h.run_until(0.5, command=(60.0, 60.0))  # past the start's compilation
         w0, t0 = time.monotonic(), h.t
-        h.run_until(t0 + 1.0, command=(60.0, 60.0))
+        h.run_until(t0 + 1.5, command=(60.0, 60.0))
         unpaced = (h.t - t0) / (time.monotonic() - w0)
         assert h.node.set_parameters([Parameter("real_time", value=True)])[0].successful
         w0, t0 = time.monotonic(), h.t
         h.run_until(t0 + 3.0, command=(60.0, 60.0))
         rtf = (h.t - t0) / (time.monotonic() - w0)
         print(f"\nnode on RFT: real-time factor {unpaced:.3f} unpaced, {rtf:.3f} paced to real time")
-        assert 0.9 * min(1.0, unpaced) < rtf < 1.1
+        # behind wall time the paced node steps without pause, as unpaced; 15 %: a slow machine's
+        # own speed moved by as much within a minute (bench node, 0.87-1.20 x)
+        assert 0.85 * min(1.0, unpaced) < rtf < 1.1
         h.drain()
         odom = h.got["ground_truth"]
         x = np.array([m.pose.pose.position.x for m in odom])
