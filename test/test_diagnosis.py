@@ -304,19 +304,23 @@ def test_null_twin_accepts_nothing(lab):
 
 
 def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(lab):
-    # a gearbox ratio 3 % above the catalogue's and a lower grain drag both slow the craft and
-    # cut its power alike on this grid (fingerprint cos -0.95): with the twin's noise, both fits
-    # end within 3 sigma (delta chi2 < 9) of each other (flagged under noise draws 1-3; at 4 %
-    # the fits end 4-12 apart, and draw 1 then picks and accepts the grain drag, whose fit ends
-    # 12 below the truth's own chi2: docs/diagnosis.md). (At 8 % the misfit is 2000: the 5 % of
-    # it the two fingerprints do not share tells them apart, and the truth is picked.)
-    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.03}})
+    # a gearbox ratio 4 % above the catalogue's and a lower grain drag both slow the craft and
+    # cut its power alike on this grid (fingerprint cos -0.95). Under this noise draw the grain
+    # drag's fit ends 12.5 below the gear ratio's in chi2, and 12 below the truth's own: the
+    # three trials' noise lies along the part of its fingerprint the gear ratio lacks. Read
+    # against 9 alone that gap once made the workflow pick and accept the grain drag; in units
+    # of the better fit's chi2_red (2.08: the noise estimated from three trials) it is within
+    # 3 sigma, so the pair is flagged and neither accepted (docs/diagnosis.md). (At 8 % the
+    # misfit is 2000: the 5 % of it the two fingerprints do not share tells them apart.)
+    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.04}})
     steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
     d = steps[0].diagnosis
     pairs = [set(e["pair"]) for e in d.confounded]
     assert {"gear_ratio_error", "grain_shape"} in pairs, d.confounded
     assert not steps[0].decision.accepted  # no confident pick between them
     entry = d.confounded[pairs.index({"gear_ratio_error", "grain_shape"})]
+    gap = abs(entry["chi2_after"][0] - entry["chi2_after"][1])
+    assert gap > 9.0 and entry["dispersion"] > gap / 9.0  # flagged by the dispersion, not by 9 alone
     assert entry["suggest"] is not None and entry["suggest"] not in CONDITIONS
     assert entry["separation_sigma"] >= 1.0 and entry["trials_for_3_sigma"] <= 30  # a day's trials
 

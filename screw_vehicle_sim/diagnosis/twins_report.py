@@ -7,6 +7,10 @@ Writes ``twins.md`` (one row per twin: what was hidden, what ranked first, wheth
 accepted, the fitted value and its 95 % interval, held-out error and chi2_red before and
 after) and ``bulldozing_before/``, ``bulldozing_after/`` (the reports).
 
+``--draws N``: instead, the confounded twin at 3 % and 4 % under noise draws 1..N, a line
+each (the fits' chi2, the dispersion they are compared in, whether the pair is flagged and
+what is accepted); writes ``confounded_draws.md``.
+
 ``--dem``: instead, the twin on the DEM backend (``model_dem``: the small soft-sphere bed), a
 hidden gear-ratio error at P6/P8 x 60/75/90 rpm, with ``--trials`` trials per condition and
 ``--seeds`` beds per prediction; writes ``dem_twin.md`` and its report
@@ -32,7 +36,7 @@ TWINS = [  # (label, hidden effects, the model under test has the user's plug-in
     ("friction", {"screw_friction": {"delta_friction": 0.08}}, False),
     ("packing", {"bed_packing": {"resistance_scale": 1.4}}, False),
     ("null", {}, False),
-    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.03}}, False),
+    ("confounded", {"gear_ratio_error": {"ratio_scale": 1.04}}, False),
     ("out of library", {"bulldozing": {"drag_coefficient": 60.0}}, False),
     ("out of library, plug-in registered", {"bulldozing": {"drag_coefficient": 60.0}}, True),
 ]
@@ -60,8 +64,11 @@ def twin_row(label: str, hidden: dict, steps, floor: float, runs: int, wall_s: f
         held = f"{dec.figures['holdout_before']:.2f} -> {dec.figures['holdout_after']:.2f}"
         chi = f"{steps[0].comparison.chi2_red:.3g} -> {dec.fit.comparison.chi2_red:.3g} ({floor:.3g})"
     first = d.candidates[0].name if d.candidates else ""
+    # the pairs that hold the first-ranked candidate: why it is not accepted (two runners-up
+    # alike are in the report, not here)
     conf = "; ".join(f"{e['pair'][0]} ~ {e['pair'][1]}, measure {e['suggest']} "
-                     f"({e['separation_sigma']:.1f} sigma; {e['trials_for_3_sigma']} trials for 3)" for e in d.confounded)
+                     f"({e['separation_sigma']:.1f} sigma; {e['trials_for_3_sigma']} trials for 3)"
+                     for e in d.confounded if first in e["pair"])
     truth_txt = ", ".join(f"{n}.{p} = {v:g}" for n, vals in hidden.items() for p, v in vals.items()) or "none"
     return (f"| {label} | {truth_txt} | {first} | {'yes' if dec and dec.accepted else 'no'}"
             f"{' (indistinguishable: ' + conf + ')' if conf else ''} | {fitted} | {held} | {chi} | "
@@ -84,6 +91,31 @@ def rft_twins(out: Path, predictor: Predictor) -> list[str]:
             write_report(steps, out / ("bulldozing_after" if with_plugin else "bulldozing_before"),
                          user_spec if with_plugin else spec, title=f"Twin: {label}")
         print(rows[-1], flush=True)
+    return rows
+
+
+CONFOUNDED_SCALES = (1.03, 1.04)
+
+
+def confounded_draws(predictor: Predictor, draws: int, scales=CONFOUNDED_SCALES) -> list[str]:
+    """The confounded twin (the gear ratio ``scales`` off) under noise draws 1..``draws``."""
+    base = Model.from_spec(load_model_spec("model_rft"))
+    rows = ["| gear ratio | draw | chi2 before (truth's) | fits: chi2 after (chi2_red) | dispersion | "
+            "flagged | accepted |", "|---|---|---|---|---|---|---|"]
+    for scale in scales:
+        truth = base.with_effects({"gear_ratio_error": {"ratio_scale": scale}})
+        for seed in range(1, draws + 1):
+            meas = twin_measurements(truth, CONDITIONS, predictor, trials=3, seed=seed)
+            steps = improve(base, meas, predictor, max_effects=1, top=3, final_diagnosis=False)
+            d, dec = steps[0].diagnosis, steps[0].decision
+            fits = ", ".join(f"{c.name} {c.fit.comparison.chi2:.1f} ({c.fit.comparison.chi2_red:.2f})"
+                             for c in d.candidates if c.fit is not None)
+            pair = next((e for e in d.confounded if set(e["pair"]) == {"gear_ratio_error", "grain_shape"}), None)
+            dispersion = "" if pair is None else f"{pair['dispersion']:.2f}"
+            rows.append(f"| {scale:g} | {seed} | {d.comparison.chi2:.1f} ({compare(truth, meas, predictor).chi2:.1f}) "
+                        f"| {fits} | {dispersion} | {'yes' if pair else 'no'} "
+                        f"| {dec.fit.names[0][0] if dec and dec.accepted else 'none'} |")
+            print(rows[-1], flush=True)
     return rows
 
 
@@ -113,6 +145,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--cache", help="folder caching the model's runs")
     ap.add_argument("--dem", action="store_true", help="the DEM twin instead of the RFT twins")
+    ap.add_argument("--draws", type=int, default=0,
+                    help="instead, the confounded twin at 3 and 4 %% under this many noise draws")
     ap.add_argument("--duration", type=float, default=1.5, help="DEM twin: simulated seconds a run")
     ap.add_argument("--trials", type=int, default=5, help="DEM twin: trials a condition")
     ap.add_argument("--seeds", type=int, default=4, help="DEM twin: beds a prediction")
@@ -128,6 +162,8 @@ def main(argv=None) -> int:
             write_report(steps, out / f"dem_{hidden}", spec, title=f"Twin on the DEM: hidden {hidden}")
             print(row, flush=True)
             rows, name = HEADER + [row], "dem_twin.md"
+        elif args.draws:
+            rows, name = confounded_draws(predictor, args.draws), "confounded_draws.md"
         else:
             rows, name = rft_twins(out, predictor), "twins.md"
     (out / name).write_text("\n".join(rows) + "\n")

@@ -15,7 +15,8 @@ measured output (a DEM model run with one seed counts as one trial: ``Comparison
   residual and of every candidate (what they can already explain is not credited to a
   candidate); each candidate's score is the chi2 its fingerprint removes by linear least
   squares; the top few are then fitted for real (``fit``). Identifiability: two candidates whose
-  projected fingerprints have |cos| > ``confound_cos`` and fits of nearly equal quality are
+  projected fingerprints have |cos| > ``confound_cos`` and fits of nearly equal quality (chi2
+  within 9 of each other, in units of the better fit's chi2_red where over 1) are
   indistinguishable with this data: both are reported and the condition that tells them apart
   (largest difference of their fitted predictions in noise units, among unmeasured
   conditions) is suggested; a fitted parameter at a bound and parameters of one effect that
@@ -605,19 +606,26 @@ def diagnose(comparison: Comparison, predictor: Predictor, candidates: list[str]
 def _confounded(cands, comparison, predictor, confound_delta_chi2, discriminating_conditions,
                 min_explained) -> list[dict]:
     """Pairs of fitted candidates that both remove most (``min_explained``) of the misfit
-    beyond noise and whose fits differ in chi2 by less than ``confound_delta_chi2``: these
-    data cannot tell them apart."""
+    beyond noise and whose fits differ in chi2 by less than ``confound_delta_chi2`` times the
+    dispersion, the better fit's chi2_red where over 1: these data cannot tell them apart.
+
+    The dispersion, as ``refine``'s errors take it: z's scale comes from three trials' scatter,
+    so even the true model's chi2 runs to 2-3 x its degrees of freedom, and a chi2 difference
+    between two fits is larger by as much as its noise is (the quasi-likelihood test's scaling).
+    Unscaled, a gear ratio 4 % off was once told from a grain drag by a chi2 gap of 12 that the
+    noise had made, and the wrong one accepted (docs/diagnosis.md)."""
     excess = comparison.chi2 - comparison.dof
     fitted = [c for c in cands if c.fit is not None and excess > 0 and c.delta_chi2 >= min_explained * excess]
     out = []
     for i, a in enumerate(fitted):
         for b in fitted[i + 1:]:
-            if abs(a.delta_chi2 - b.delta_chi2) >= confound_delta_chi2:
+            dispersion = max(1.0, min(a.fit.comparison.chi2_red, b.fit.comparison.chi2_red))
+            if abs(a.delta_chi2 - b.delta_chi2) >= confound_delta_chi2 * dispersion:
                 continue
             fa, fb = a.raw_fingerprint.ravel(), b.raw_fingerprint.ravel()
             norm = np.linalg.norm(fa) * np.linalg.norm(fb)
             entry = dict(pair=(a.name, b.name), cos=float(fa @ fb / norm) if norm > 0 else math.nan,
-                         chi2_after=(a.fit.comparison.chi2, b.fit.comparison.chi2))
+                         chi2_after=(a.fit.comparison.chi2, b.fit.comparison.chi2), dispersion=dispersion)
             entry.update(discriminating_condition(a, b, comparison, predictor, discriminating_conditions))
             out.append(entry)
     return out
