@@ -185,7 +185,8 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
             sug = e.get("suggest")
             lines.append(f"- **Indistinguishable**: {e['pair'][0]} and {e['pair'][1]} (fingerprint cos "
                          f"{e['cos']:+.2f}, chi2 after fit {e['chi2_after'][0]:.1f} vs {e['chi2_after'][1]:.1f}, "
-                         f"within 9 x the dispersion {e['dispersion']:.2f}); "
+                         f"within {e['chi2_gap_limit']:.1f}, {e['chi2_gap_limit'] / e['dispersion']:g} x the dispersion "
+                         f"{e['dispersion']:.2f}); "
                          + (f"measure {sug} ({e['suggest_output']}): the two predict "
                             f"{e['suggest_predictions'][0]:.4g} vs {e['suggest_predictions'][1]:.4g}, "
                             f"{e['separation_sigma']:.1f} sigma apart with this many trials, 3 sigma with "

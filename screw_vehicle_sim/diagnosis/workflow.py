@@ -620,12 +620,14 @@ def _confounded(cands, comparison, predictor, confound_delta_chi2, discriminatin
     for i, a in enumerate(fitted):
         for b in fitted[i + 1:]:
             dispersion = max(1.0, min(a.fit.comparison.chi2_red, b.fit.comparison.chi2_red))
-            if abs(a.delta_chi2 - b.delta_chi2) >= confound_delta_chi2 * dispersion:
+            limit = confound_delta_chi2 * dispersion
+            if abs(a.delta_chi2 - b.delta_chi2) >= limit:
                 continue
             fa, fb = a.raw_fingerprint.ravel(), b.raw_fingerprint.ravel()
             norm = np.linalg.norm(fa) * np.linalg.norm(fb)
             entry = dict(pair=(a.name, b.name), cos=float(fa @ fb / norm) if norm > 0 else math.nan,
-                         chi2_after=(a.fit.comparison.chi2, b.fit.comparison.chi2), dispersion=dispersion)
+                         chi2_after=(a.fit.comparison.chi2, b.fit.comparison.chi2), dispersion=dispersion,
+                         chi2_gap_limit=limit)
             entry.update(discriminating_condition(a, b, comparison, predictor, discriminating_conditions))
             out.append(entry)
     return out
