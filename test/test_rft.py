@@ -112,6 +112,42 @@ def test_above_the_surface_and_at_rest_nothing_and_forces_resist_motion():
         assert f[:3] @ v <= 1e-12
 
 
+def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist():
+    """The coupling's implicit step takes the terrain's damping matrix for -d wrench / d twist
+    (assembled from each triangle's own Jacobian, ``mesh_wrench_damping``): on a P6 screw half
+    buried (axis 15 mm deep, tilted and rolled a little), turning at 60 rpm while it drives,
+    sinks and yaws, it matches central differences of the wrench itself. A block in the wrong
+    place or a transposed triangle Jacobian leaves it off by the size of D; the kinks of the
+    one-sided law (faces that just start or stop leading) by little (within 6e-5 measured). Lifted
+    clear of the grains it feels nothing and resists nothing."""
+    from scipy.spatial.transform import Rotation
+
+    from screw_vehicle_sim.craft.geometry import screw_mesh, screw_preset
+
+    geometry = screw_mesh(screw_preset("P6", segments_per_turn=32, flight_radial_segments=6, hub_segments=32))
+    twist = np.array([0.03, 0.004, -0.002, 0.05, -0.1, 2 * math.pi])  # v at the axis [m/s], omega [rad/s]
+    mesh = MeshBody(geometry, material=0, position=np.array([0.0, 0.0, -0.015]),
+                    orientation=Rotation.from_euler("xyz", [0.2, 0.05, 0.1]).as_quat(scalar_first=True))
+    mesh.velocity, mesh.angular_velocity = twist[:3], twist[3:]
+    terrain = RftTerrain(calibrated(), [mesh], (0.0, 0.0, -G))
+    wrench, damping = terrain.loads([mesh])
+    assert terrain.n_submerged[0] > 1000 and np.linalg.norm(wrench[0, :3]) > 1.0
+    numeric = np.empty((6, 6))
+    for j in range(6):
+        step = np.zeros(6)
+        step[j] = 1e-6 * (1.0 if j < 3 else 10.0)  # 1 um/s; 10 urad/s
+        plus = terrain.loads([mesh], False, twists=(twist + step)[None])[0][0]
+        minus = terrain.loads([mesh], False, twists=(twist - step)[None])[0][0]
+        numeric[:, j] = -(plus - minus) / (2.0 * step[j])
+    for rows in (slice(0, 3), slice(3, 6)):  # forces and torques, each against its own scale
+        for cols in (slice(0, 3), slice(3, 6)):
+            block, expected = damping[0][rows, cols], numeric[rows, cols]
+            assert np.abs(block - expected).max() < 1e-3 * np.abs(expected).max(), (rows, cols)
+    mesh.position = np.array([0.0, 0.0, 0.1])
+    wrench, damping = terrain.loads([mesh])
+    assert np.all(wrench == 0.0) and np.all(damping == 0.0) and terrain.n_submerged[0] == 0
+
+
 def test_forces_scale_linearly_with_gravity_at_scaled_speed():
     """The scaling laws' premise: at g' = q g and speeds x sqrt(q) every force is x q exactly
     (the regularisation speed scales as sqrt(g) too). The inertial term keeps it (rho v^2 goes

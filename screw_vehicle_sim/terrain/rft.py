@@ -119,162 +119,195 @@ def generic_alpha(beta, gamma):
     return generic_alpha_cs(math.cos(2.0 * beta), math.sin(2.0 * beta), math.cos(gamma), math.sin(gamma))
 
 
-@njit(cache=True, inline="always", fastmath=True)
+# The traction kernels below are branch-free (masks and clamps instead of ifs) and run under
+# numpy's error model (no ZeroDivisionError checks, which are early exits): LLVM then vectorises
+# the loop over triangles, some 2.5 x faster than the same law written with branches (the
+# per-triangle law is the whole cost of the terrain).
+@njit(cache=True, inline="always", fastmath=True, error_model="numpy")
 def element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
                      inertial_rho):
-    """Force [N] on one submerged triangle (depth d > 0, unit normal n, area a, velocity v) (module doc)."""
+    """Force [N] on one triangle (depth d, zero unless d > 0; unit normal n, area a, velocity v)
+    (module doc)."""
+    submerged = 1.0 if d > 0.0 else 0.0
+    lithostatic = rho_g * max(d, 0.0)
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
-    if speed < 1e-15:
-        return 0.0, 0.0, 0.0
-    lithostatic = rho_g * d
-    reg = min(1.0, speed / v_reg)
-    cos_lead = (nx * vx + ny * vy + nz * vz) / speed
-    fx = fy = fz = 0.0
-    sn = 0.0  # compressive normal stress of the resistance [Pa]
-    if cos_lead > 0.0:
-        lead = min(1.0, cos_lead / ramp)
-        # characteristic plane: vertical, through n; e_r its horizontal unit vector
-        nh = math.sqrt(nx * nx + ny * ny)
-        if nh > 1e-9:
-            rx, ry = nx / nh, ny / nh
-        else:  # a horizontal face: the plane of the horizontal velocity
-            vh = math.sqrt(vx * vx + vy * vy)
-            rx, ry = (vx / vh, vy / vh) if vh > 1e-15 else (1.0, 0.0)
-        vr = vx * rx + vy * ry  # in-plane velocity (vr, vz)
-        vp = math.sqrt(vr * vr + vz * vz)
-        if vp > 1e-15:
-            sgn = 1.0 if vr >= 0.0 else -1.0  # e_h = sgn e_r: the in-plane velocity's horizontal sense
-            # the plate's attitude: tan beta = -n_h / n_z (the normal's in-plane components)
-            n_h = sgn * (nx * rx + ny * ry)
-            nn = n_h * n_h + nz * nz
-            # intrusion angle: gamma = atan2(-v_z, |v_r|)
-            ax, az = generic_alpha_cs((nz * nz - n_h * n_h) / nn, -2.0 * n_h * nz / nn, abs(vr) / vp, -vz / vp)
-            w = xi * lithostatic * a * (vp / speed) * lead * reg
-            fh = -drag_factor * ax * w * sgn
-            fx, fy, fz = fh * rx, fh * ry, az * w
-            sn = max(0.0, -(fx * nx + fy * ny + fz * nz)) / a
-        if inertial_rho > 0.0:
-            vn = cos_lead * speed
-            fi = inertial_rho * vn * vn * a * lead
-            fx -= fi * nx
-            fy -= fi * ny
-            fz -= fi * nz
-            sn += fi / a
-    # friction against the tangential slip
-    vn = cos_lead * speed
+    vn = nx * vx + ny * vy + nz * vz
+    # leading-face ramp on cos = n . v_hat (zero on trailing faces and at rest)
+    lead = min(1.0, max(0.0, vn / (max(speed, 1e-300) * ramp)))
+    # characteristic plane: vertical, through n; e_r its horizontal unit vector (a horizontal
+    # face: the plane of the horizontal velocity, else x)
+    nh = math.sqrt(nx * nx + ny * ny)
+    vh = math.sqrt(vx * vx + vy * vy)
+    tilted = 1.0 if nh > 1e-9 else 0.0
+    moving = 1.0 if vh > 1e-15 else 0.0
+    rx = tilted * nx / max(nh, 1e-9) + (1.0 - tilted) * (moving * vx / max(vh, 1e-15) + 1.0 - moving)
+    ry = tilted * ny / max(nh, 1e-9) + (1.0 - tilted) * moving * vy / max(vh, 1e-15)
+    vr = vx * rx + vy * ry  # in-plane velocity (vr, vz)
+    vp = math.sqrt(vr * vr + vz * vz)
+    sgn = 1.0 if vr >= 0.0 else -1.0  # e_h = sgn e_r: the in-plane velocity's horizontal sense
+    # the plate's attitude: tan beta = -n_h / n_z (the normal's in-plane components); intrusion
+    # angle gamma = atan2(-v_z, |v_r|)
+    n_h = sgn * (nx * rx + ny * ry)
+    nn = max(n_h * n_h + nz * nz, 1e-300)
+    inv_vp = 1.0 / max(vp, 1e-300)
+    ax, az = generic_alpha_cs((nz * nz - n_h * n_h) / nn, -2.0 * n_h * nz / nn, abs(vr) * inv_vp, -vz * inv_vp)
+    # xi rho g d a (|v_p| / |v|) min(1, |v| / v_reg) x the ramp
+    w = xi * lithostatic * a * lead * vp / max(speed, v_reg)
+    fh = -drag_factor * ax * w * sgn
+    fx, fy, fz = fh * rx, fh * ry, az * w
+    sn = max(0.0, -(fx * nx + fy * ny + fz * nz)) / a  # compressive normal stress of the resistance [Pa]
+    # dynamic RFT's inertial term on leading faces (zero unless inertial_rho > 0)
+    fi = inertial_rho * vn * vn * a * lead
+    fx -= fi * nx
+    fy -= fi * ny
+    fz -= fi * nz
+    sn += fi / a
+    # friction against the tangential slip t: mu (sn + k rho g d) a min(1, |t| / v_reg) t / |t|
     tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
-    vt = math.sqrt(tx * tx + ty * ty + tz * tz)
-    if vt > 1e-15 and friction > 0.0:
-        ff = friction * (sn + side_k * lithostatic) * a * min(1.0, vt / v_reg) / vt
-        fx -= ff * tx
-        fy -= ff * ty
-        fz -= ff * tz
-    return fx, fy, fz
+    ff = friction * (sn + side_k * lithostatic) * a / max(math.sqrt(tx * tx + ty * ty + tz * tz), v_reg)
+    return submerged * (fx - ff * tx), submerged * (fy - ff * ty), submerged * (fz - ff * tz)
 
 
-@njit(cache=True, fastmath=True)
-def triangle_tractions(c, n, area, vel, surface_z, rho_g, xi, drag_factor, friction, side_k,
-                       v_reg, ramp, inertial_rho, force, jacobian, with_jacobian):
-    """Force (n, 3) [N] on every triangle and, if ``with_jacobian``, its Jacobian d force /
-    d velocity (n, 3, 3) [N s/m] (forward differences; module doc). ``rho_g`` = rho g [Pa/m];
+@njit(cache=True, inline="always")
+def _entries(R):
+    """A 3 x 3 array's nine entries, row by row: the loops over triangles hold the pose in
+    scalars and read no array but their own, so the vectoriser need not check them for aliasing."""
+    return R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]
+
+
+@njit(cache=True, inline="always")
+def _rotated(R, x, y, z):
+    """R (x, y, z), R as ``_entries``."""
+    return R[0] * x + R[1] * y + R[2] * z, R[3] * x + R[4] * y + R[5] * z, R[6] * x + R[7] * y + R[8] * z
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def mesh_wrench(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
+                side_k, v_reg, ramp, inertial_rho):
+    """One rigid mesh: the wrench (6,) of its triangles' tractions about ``pos`` (force [N],
+    torque [N m]) and how many triangles are submerged. ``c_body``, ``n_body`` (3, m): centroids
+    and normals in the body frame (rows x, y, z: the loop reads them contiguously); the pose
+    ``R``, ``pos`` and the twist (``vel`` at ``pos``, ``omega``). ``rho_g`` = rho g [Pa/m];
     ``inertial_rho`` = coefficient x rho [kg/m^3]."""
-    for i in range(c.shape[0]):
-        for k in range(3):
-            force[i, k] = 0.0
-            for j in range(3):
-                jacobian[i, k, j] = 0.0
-        d = surface_z - c[i, 2]
-        if d <= 0.0:
-            continue
-        vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
-        nx, ny, nz = n[i, 0], n[i, 1], n[i, 2]
-        a = area[i]
-        f0 = element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, friction, side_k, v_reg,
-                              ramp, inertial_rho)
-        force[i, 0], force[i, 1], force[i, 2] = f0
-        if not with_jacobian:
-            continue
+    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+    submerged = 0
+    R = _entries(R)
+    z0, v0, v1, v2, o0, o1, o2 = pos[2], vel[0], vel[1], vel[2], omega[0], omega[1], omega[2]
+    for i in range(c_body.shape[1]):
+        rx, ry, rz = _rotated(R, c_body[0, i], c_body[1, i], c_body[2, i])
+        nx, ny, nz = _rotated(R, n_body[0, i], n_body[1, i], n_body[2, i])
+        d = surface_z - (z0 + rz)
+        submerged += 1 if d > 0.0 else 0
+        fx, fy, fz = element_traction(d, nx, ny, nz, area[i], v0 + o1 * rz - o2 * ry, v1 + o2 * rx - o0 * rz,
+                                      v2 + o0 * ry - o1 * rx, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
+                                      inertial_rho)
+        w0 += fx
+        w1 += fy
+        w2 += fz
+        w3 += ry * fz - rz * fy
+        w4 += rz * fx - rx * fz
+        w5 += rx * fy - ry * fx
+    return np.array([w0, w1, w2, w3, w4, w5]), submerged
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def _triangle_forces(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
+                     side_k, v_reg, ramp, inertial_rho, ex, ey, ez, out):
+    """Each triangle's force at its velocity plus h (ex, ey, ez), h the differencing step of its
+    Jacobian, into rows 0-2 of ``out`` (., m); with e = 0 also its lever arm about ``pos``
+    (rows 3-5) and h (row 6). (One evaluation a pass: a loop of four does not vectorise.)"""
+    R = _entries(R)
+    z0, v0, v1, v2, o0, o1, o2 = pos[2], vel[0], vel[1], vel[2], omega[0], omega[1], omega[2]
+    for i in range(c_body.shape[1]):
+        rx, ry, rz = _rotated(R, c_body[0, i], c_body[1, i], c_body[2, i])
+        nx, ny, nz = _rotated(R, n_body[0, i], n_body[1, i], n_body[2, i])
+        vx = v0 + o1 * rz - o2 * ry
+        vy = v1 + o2 * rx - o0 * rz
+        vz = v2 + o0 * ry - o1 * rx
         # a step well inside the regularisation and ramp widths, so their slopes are seen
         h = 1e-3 * ramp * max(math.sqrt(vx * vx + vy * vy + vz * vz), v_reg)
-        for j in range(3):
-            f1 = element_traction(d, nx, ny, nz, a, vx + (h if j == 0 else 0.0), vy + (h if j == 1 else 0.0),
-                                  vz + (h if j == 2 else 0.0), rho_g, xi, drag_factor, friction, side_k, v_reg,
-                                  ramp, inertial_rho)
-            jacobian[i, 0, j] = (f1[0] - f0[0]) / h
-            jacobian[i, 1, j] = (f1[1] - f0[1]) / h
-            jacobian[i, 2, j] = (f1[2] - f0[2]) / h
+        out[0, i], out[1, i], out[2, i] = element_traction(surface_z - (z0 + rz), nx, ny, nz, area[i], vx + h * ex,
+                                                           vy + h * ey, vz + h * ez, rho_g, xi, drag_factor,
+                                                           friction, side_k, v_reg, ramp, inertial_rho)
+        if out.shape[0] > 3:
+            out[3, i], out[4, i], out[5, i], out[6, i] = rx, ry, rz, h
 
 
-@njit(cache=True, fastmath=True)
-def mesh_load(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
-              side_k, v_reg, ramp, inertial_rho, c, n, v, force, jacobian, with_jacobian):
-    """One rigid mesh: world centroids/normals/velocities from its pose and twist, the
-    triangle forces, then the wrench about ``pos`` (6,) and its Jacobian on the twist as a
-    damping matrix D = -d wrench / d twist (6, 6) = sum_i J_i^T (-K_i) J_i with J_i = [I, -[r_i]x]
-    (twist = velocity at ``pos``, angular velocity; K_i the triangle's d force / d velocity;
-    zero unless ``with_jacobian``)."""
-    m = c_body.shape[0]
-    for i in range(m):
-        for k in range(3):
-            c[i, k] = R[k, 0] * c_body[i, 0] + R[k, 1] * c_body[i, 1] + R[k, 2] * c_body[i, 2] + pos[k]
-            n[i, k] = R[k, 0] * n_body[i, 0] + R[k, 1] * n_body[i, 1] + R[k, 2] * n_body[i, 2]
-        rx, ry, rz = c[i, 0] - pos[0], c[i, 1] - pos[1], c[i, 2] - pos[2]
-        v[i, 0] = vel[0] + omega[1] * rz - omega[2] * ry
-        v[i, 1] = vel[1] + omega[2] * rx - omega[0] * rz
-        v[i, 2] = vel[2] + omega[0] * ry - omega[1] * rx
-    triangle_tractions(c, n, area, v, surface_z, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
-                       inertial_rho, force, jacobian, with_jacobian)
-    wrench = np.zeros(6)
-    D = np.zeros((6, 6))
-    S = np.zeros((3, 3))
-    KS = np.zeros((3, 3))
-    SK = np.zeros((3, 3))
+@njit(cache=True, inline="always")
+def _times_cross(A, rx, ry, rz):
+    """A [r]x for A a 3 x 3 matrix as nine entries row by row (and the result so)."""
+    return (A[1] * rz - A[2] * ry, A[2] * rx - A[0] * rz, A[0] * ry - A[1] * rx,
+            A[4] * rz - A[5] * ry, A[5] * rx - A[3] * rz, A[3] * ry - A[4] * rx,
+            A[7] * rz - A[8] * ry, A[8] * rx - A[6] * rz, A[6] * ry - A[7] * rx)
+
+
+@njit(cache=True, inline="always")
+def _cross_times(rx, ry, rz, A):
+    """[r]x A, as ``_times_cross``."""
+    return (ry * A[6] - rz * A[3], ry * A[7] - rz * A[4], ry * A[8] - rz * A[5],
+            rz * A[0] - rx * A[6], rz * A[1] - rx * A[7], rz * A[2] - rx * A[8],
+            rx * A[3] - ry * A[0], rx * A[4] - ry * A[1], rx * A[5] - ry * A[2])
+
+
+@njit(cache=True, inline="always")
+def _add9(acc, A, sign):
+    return (acc[0] + sign * A[0], acc[1] + sign * A[1], acc[2] + sign * A[2], acc[3] + sign * A[3],
+            acc[4] + sign * A[4], acc[5] + sign * A[5], acc[6] + sign * A[6], acc[7] + sign * A[7],
+            acc[8] + sign * A[8])
+
+
+@njit(cache=True, fastmath=True, error_model="numpy")
+def mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
+                        side_k, v_reg, ramp, inertial_rho, scratch):
+    """``mesh_wrench`` and its Jacobian on the twist as a damping matrix D = -d wrench / d twist
+    (6, 6) = sum_i J_i^T (-K_i) J_i with J_i = [I, -[r_i]x] (K_i the triangle's d force / d
+    velocity; forward differences). ``scratch`` (16, m): the per-triangle terms."""
+    args = (c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction, side_k, v_reg,
+            ramp, inertial_rho)
+    _triangle_forces(*args, 0.0, 0.0, 0.0, scratch[:7])
+    _triangle_forces(*args, 1.0, 0.0, 0.0, scratch[7:10])
+    _triangle_forces(*args, 0.0, 1.0, 0.0, scratch[10:13])
+    _triangle_forces(*args, 0.0, 0.0, 1.0, scratch[13:16])
+    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+    dvv = dvw = dwv = dww = (0.0,) * 9  # the blocks of D, row-major
     submerged = 0
-    for i in range(m):
-        if c[i, 2] >= surface_z:
-            continue
-        submerged += 1
-        fx, fy, fz = force[i, 0], force[i, 1], force[i, 2]
-        rx, ry, rz = c[i, 0] - pos[0], c[i, 1] - pos[1], c[i, 2] - pos[2]
-        wrench[0] += fx
-        wrench[1] += fy
-        wrench[2] += fz
-        wrench[3] += ry * fz - rz * fy
-        wrench[4] += rz * fx - rx * fz
-        wrench[5] += rx * fy - ry * fx
-        if not with_jacobian:
-            continue
-        # D_vv = -K, D_vw = K S, D_wv = -S K, D_ww = S K S with S = [r]x (no allocation: per triangle)
-        S[0, 1], S[0, 2], S[1, 0], S[1, 2], S[2, 0], S[2, 1] = -rz, ry, rz, -rx, -ry, rx
-        for a_ in range(3):
-            for b_ in range(3):
-                ks = 0.0
-                sk = 0.0
-                for k in range(3):
-                    ks += jacobian[i, a_, k] * S[k, b_]
-                    sk += S[a_, k] * jacobian[i, k, b_]
-                KS[a_, b_] = ks
-                SK[a_, b_] = sk
-        for a_ in range(3):
-            for b_ in range(3):
-                sks = 0.0
-                for k in range(3):
-                    sks += SK[a_, k] * S[k, b_]
-                D[a_, b_] -= jacobian[i, a_, b_]
-                D[a_, 3 + b_] += KS[a_, b_]
-                D[3 + a_, b_] -= SK[a_, b_]
-                D[3 + a_, 3 + b_] += sks
-    return wrench, D, submerged
+    for i in range(c_body.shape[1]):
+        fx, fy, fz, rx, ry, rz, h = (scratch[0, i], scratch[1, i], scratch[2, i], scratch[3, i], scratch[4, i],
+                                     scratch[5, i], scratch[6, i])
+        submerged += 1 if surface_z - (pos[2] + rz) > 0.0 else 0  # (an emerged triangle's terms are all 0)
+        w0 += fx
+        w1 += fy
+        w2 += fz
+        w3 += ry * fz - rz * fy
+        w4 += rz * fx - rx * fz
+        w5 += rx * fy - ry * fx
+        K = ((scratch[7, i] - fx) / h, (scratch[10, i] - fx) / h, (scratch[13, i] - fx) / h,
+             (scratch[8, i] - fy) / h, (scratch[11, i] - fy) / h, (scratch[14, i] - fy) / h,
+             (scratch[9, i] - fz) / h, (scratch[12, i] - fz) / h, (scratch[15, i] - fz) / h)
+        # D_vv = -K, D_vw = K S, D_wv = -S K, D_ww = S K S with S = [r]x
+        SK = _cross_times(rx, ry, rz, K)
+        dvv = _add9(dvv, K, -1.0)
+        dvw = _add9(dvw, _times_cross(K, rx, ry, rz), 1.0)
+        dwv = _add9(dwv, SK, -1.0)
+        dww = _add9(dww, _times_cross(SK, rx, ry, rz), 1.0)
+    D = np.empty((6, 6))
+    for a_ in range(3):
+        for b_ in range(3):
+            D[a_, b_], D[a_, 3 + b_] = dvv[3 * a_ + b_], dvw[3 * a_ + b_]
+            D[3 + a_, b_], D[3 + a_, 3 + b_] = dwv[3 * a_ + b_], dww[3 * a_ + b_]
+    return np.array([w0, w1, w2, w3, w4, w5]), D, submerged
 
 
 @njit(cache=True)
-def step_leaves_linear_range(c, v, rows, pos, twist_change, reach, submerged, surface_z, v_reg, trigger):
-    """Whether, on some submerged mesh k (triangles ``rows[k]:rows[k + 1]`` of the world centroids
-    ``c`` and velocities ``v``; mesh position ``pos[k]``), a twist change ``twist_change[k]`` =
-    (dv, domega) changes some submerged triangle's velocity, |dv + domega x (c_i - pos)|, by more
-    than ``v_reg`` and more than ``trigger`` x the mesh's largest submerged triangle speed
-    (``RftTerrain.linearisation_fails``). The bound |dv| + |domega| ``reach[k]`` settles most meshes
-    without their triangles (nine intervals in ten of a driven run)."""
+def step_leaves_linear_range(c_body, rows, R, pos, twist, twist_change, reach, submerged, surface_z, v_reg,
+                             trigger):
+    """Whether, on some submerged mesh k (triangles ``rows[k]:rows[k + 1]`` of the body-frame
+    centroids ``c_body`` (3, m); pose ``R[k]``, ``pos[k]``, twist ``twist[k]`` = (velocity at
+    ``pos``, omega)), a twist change ``twist_change[k]`` = (dv, domega) changes some submerged
+    triangle's velocity, |dv + domega x r_i|, by more than ``v_reg`` and more than ``trigger`` x
+    the mesh's largest submerged triangle speed (``RftTerrain.linearisation_fails``). The bound
+    |dv| + |domega| ``reach[k]`` settles most meshes without their triangles (nine intervals in
+    ten of a driven run)."""
     for k in range(pos.shape[0]):
         if submerged[k] == 0:
             continue
@@ -282,17 +315,22 @@ def step_leaves_linear_range(c, v, rows, pos, twist_change, reach, submerged, su
         if math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) \
                 + math.sqrt(d[3] * d[3] + d[4] * d[4] + d[5] * d[5]) * reach[k] <= v_reg:
             continue
+        u = twist[k]
+        Rk = _entries(R[k])
         change = 0.0
         speed = 0.0
         for i in range(rows[k], rows[k + 1]):
-            if c[i, 2] >= surface_z:
+            rx, ry, rz = _rotated(Rk, c_body[0, i], c_body[1, i], c_body[2, i])
+            if pos[k, 2] + rz >= surface_z:
                 continue
-            rx, ry, rz = c[i, 0] - pos[k, 0], c[i, 1] - pos[k, 1], c[i, 2] - pos[k, 2]
             wx = d[0] + d[4] * rz - d[5] * ry
             wy = d[1] + d[5] * rx - d[3] * rz
             wz = d[2] + d[3] * ry - d[4] * rx
+            vx = u[0] + u[4] * rz - u[5] * ry
+            vy = u[1] + u[5] * rx - u[3] * rz
+            vz = u[2] + u[3] * ry - u[4] * rx
             change = max(change, wx * wx + wy * wy + wz * wz)
-            speed = max(speed, v[i, 0] * v[i, 0] + v[i, 1] * v[i, 1] + v[i, 2] * v[i, 2])
+            speed = max(speed, vx * vx + vy * vy + vz * vz)
         if math.sqrt(change) > v_reg and math.sqrt(change) > trigger * math.sqrt(speed):
             return True
     return False
@@ -384,14 +422,19 @@ class RftTerrain:
             raise ValueError("terrain.rft.friction: unresolved (RunConfig.rft_medium takes it from the materials)")
         self.interval_s = params.interval_s
         self.elements = [SurfaceElements.of(m.geometry.vertices, m.geometry.faces, params.crease_deg) for m in meshes]
-        # the world centroids and velocities of all meshes' triangles in one array each (each mesh
-        # works in its rows), so ``linearisation_fails`` reads them in one kernel call
+        # the kernels read each mesh's body-frame centroids and normals as rows x, y, z
+        self._rows_xyz = [(np.ascontiguousarray(e.centroid_m.T), np.ascontiguousarray(e.normal.T), e.area_m2)
+                          for e in self.elements]
+        # all meshes' centroids in one array (mesh k in columns rows[k]:rows[k + 1]) and the poses
+        # and twists of the last ``loads``, so ``linearisation_fails`` is one kernel call
         counts = [len(e.area_m2) for e in self.elements]
-        self._centroids, self._velocities = np.empty((sum(counts), 3)), np.empty((sum(counts), 3))
         self._rows = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        self._scratch = [np.empty((16, n)) for n in counts]
+        self._centroids_xyz = np.ascontiguousarray(np.concatenate([c for c, _, _ in self._rows_xyz], axis=1))
+        self._rotations = np.zeros((len(meshes), 3, 3))
+        self._positions = np.zeros((len(meshes), 3))
+        self._twists = np.zeros((len(meshes), 6))
         self._reach_m = np.array([np.linalg.norm(e.centroid_m, axis=1).max(initial=0.0) for e in self.elements])
-        self._work = [(self._centroids[a:b], np.empty((b - a, 3)), self._velocities[a:b], np.empty((b - a, 3)),
-                       np.empty((b - a, 3, 3))) for a, b in zip(self._rows[:-1], self._rows[1:])]
         self.n_submerged = np.zeros(len(meshes), int)
         self.newton_iterations = params.newton_iterations
         self.newton_tolerance_m_s = 0.25 * params.regularization_speed(self.g)
@@ -414,16 +457,24 @@ class RftTerrain:
         t0 = time.perf_counter()
         consts = self._constants()
         wrench = np.zeros((len(meshes), 6))
-        for k, (mesh, el, work) in enumerate(zip(meshes, self.elements, self._work)):
+        for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, self._rows_xyz, self._scratch)):
             if twists is None:
                 vel, omega = np.asarray(mesh.velocity, float), np.asarray(mesh.angular_velocity, float)
             else:
                 vel, omega = np.ascontiguousarray(twists[k, :3]), np.ascontiguousarray(twists[k, 3:])
-            w, D, sub = mesh_load(el.centroid_m, el.normal, el.area_m2, quat_matrix(mesh.orientation),
-                                  np.asarray(mesh.position, float), vel, omega, *consts, *work, with_jacobian)
-            wrench[k], self.n_submerged[k] = w, sub
+            R, pos = quat_matrix(mesh.orientation), np.asarray(mesh.position, float)
+            self._rotations[k], self._positions[k], self._twists[k, :3], self._twists[k, 3:] = R, pos, vel, omega
+            if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
+                wrench[k], self.n_submerged[k] = 0.0, 0
+                if with_jacobian:
+                    self._damping[k] = 0.0
+                continue
             if with_jacobian:
-                self._damping[k] = D
+                w, self._damping[k], sub = mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, *consts,
+                                                               scratch)
+            else:
+                w, sub = mesh_wrench(c_body, n_body, area, R, pos, vel, omega, *consts)
+            wrench[k], self.n_submerged[k] = w, sub
         self.wall_s += time.perf_counter() - t0
         damping = self._damping.view()
         damping.flags.writeable = False
@@ -436,11 +487,10 @@ class RftTerrain:
         rate-independent) and ``newton_trigger`` of the mesh's largest submerged triangle speed
         now (the law is one-sided: a face that reverses stops leading). At the meshes' poses of
         the last ``loads``."""
-        return step_leaves_linear_range(self._centroids, self._velocities, self._rows,
-                                        np.array([m.position for m in meshes], float),
-                                        np.ascontiguousarray(twist_change, float), self._reach_m, self.n_submerged,
-                                        self.params.surface_z_m, self.params.regularization_speed(self.g),
-                                        self.params.newton_trigger)
+        return step_leaves_linear_range(self._centroids_xyz, self._rows, self._rotations, self._positions,
+                                        self._twists, np.ascontiguousarray(twist_change, float), self._reach_m,
+                                        self.n_submerged, self.params.surface_z_m,
+                                        self.params.regularization_speed(self.g), self.params.newton_trigger)
 
     def advance(self, meshes) -> TerrainLoad:
         """One coupling interval: the Jacobian is refreshed every ``jacobian_every`` intervals."""
