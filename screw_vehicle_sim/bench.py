@@ -2,8 +2,10 @@
 
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
-    python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05]
+    python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05] [--interval-s 0.004]
+        [--jacobian-every 16]
     python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
+        [--interval-s 0.004] [--jacobian-every 16]
     python -m screw_vehicle_sim.bench node [--run-config run_rft] [--sim-s 3.0] [--rpm 60]
     python -m screw_vehicle_sim.bench campaign [--base run_coarse] [--runs 8] [--duration 0.1]
 
@@ -17,7 +19,9 @@ repeat, so that our figure is quoted as a ratio measured on the same machine at 
 
 ``rft``: real-time factor of a craft run on the RFT terrain (``bench_rft``), the share of it
 spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
-simulated second, so the speed-up is a ratio measured at the same time.
+simulated second, so the speed-up is a ratio measured at the same time. ``--interval-s`` and
+``--jacobian-every`` (``rft`` and ``rest``) override the medium's coupling interval and damping
+refresh: the trade of speed against accuracy (docs/rft.md "Speed").
 
 ``rest``: the craft dropped on the RFT half-space with its motors at 0 rpm (1.5 s at Earth
 gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
@@ -260,18 +264,26 @@ def bench_analysis(args) -> None:
               f"msgs_per_s={n_msgs / wall:.3g} worst_velocity_error={100 * err:.3f}%")
 
 
+def _rft_overrides(args) -> dict:
+    """The ``rft`` block of ``--interval-s``, ``--jacobian-every`` and (``rest``) ``--newton-iterations``."""
+    given = {"interval_s": args.interval_s, "jacobian_every": args.jacobian_every,
+             "newton_iterations": getattr(args, "newton_iterations", None)}
+    return {k: v for k, v in given.items() if v is not None}
+
+
 def bench_rft(args) -> None:
     """The RFT craft run on one thread: wall per simulated second, real-time factor, and the
     time inside ``RftTerrain.loads``; then the coarse DEM run for ``--dem-sim-s``."""
     from .runs import load_run_config, run
 
     numba.set_num_threads(1)
-    cfg = load_run_config(args.config, {"run": {"duration_s": args.sim_s}})
+    cfg = load_run_config(args.config, {"run": {"duration_s": args.sim_s}, "rft": _rft_overrides(args)})
     run(cfg.with_overrides(duration_s=0.05), progress=False)  # compile
     r = run(cfg, progress=False)
     spent = r.info["terrain_wall_s"]
     wall = r.summary["wall_s"]
     print(f"rft config={args.config} screw={cfg.craft.screw} rpm={cfg.run.rpm:g} interval_s={r.info['coupling_interval_s']:g} "
+          f"jacobian_every={cfg.rft.jacobian_every} "
           f"sim_s={args.sim_s} wall_s={wall:.2f} wall_s_per_sim_s={wall / args.sim_s:.3g} "
           f"real_time_factor={args.sim_s / wall:.3g} terrain_share={spent / wall:.2f} "
           f"terrain_real_time_factor={args.sim_s / spent:.3g} velocity_mm_s={1e3 * r.summary['steady_velocity_m_s']:.2f}")
@@ -292,11 +304,8 @@ def bench_rest(args) -> None:
         for screw in args.screws:
             entries = []
             for gap_mm in args.gaps_mm:
-                rft = {} if args.newton_iterations is None else {"newton_iterations": args.newton_iterations}
-                if args.interval_s:
-                    rft["interval_s"] = args.interval_s
                 cfg = load_run_config(args.config, {"run": {"rpm": 0.0, "gravity": gravity, "drop_gap_m": 1e-3 * gap_mm},
-                                                    "craft": {"screw": screw}, "rft": rft})
+                                                    "craft": {"screw": screw}, "rft": _rft_overrides(args)})
                 g = cfg.run.gravity_m_s2
                 cfg = cfg.with_overrides(duration_s=1.5 * (9.81 / g) ** 0.5)
                 t0 = time.perf_counter()
@@ -308,7 +317,8 @@ def bench_rest(args) -> None:
                                f"wall_s={time.perf_counter() - t0:.2f}")
             v_reg = cfg.rft_medium().regularization_speed(g)
             print(f"rest config={args.config} screw={screw} gravity={gravity} interval_s={cfg.rft.interval_s:g} "
-                  f"newton_iterations={cfg.rft.newton_iterations} v_reg_mm_s={1e3 * v_reg:.2f} | "
+                  f"jacobian_every={cfg.rft.jacobian_every} newton_iterations={cfg.rft.newton_iterations} "
+                  f"v_reg_mm_s={1e3 * v_reg:.2f} | "
                   + " | ".join(entries), flush=True)
 
 
@@ -420,7 +430,9 @@ def main(argv=None) -> int:
     rs.add_argument("--gravity", nargs="+", default=["earth"])
     rs.add_argument("--gaps-mm", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
     rs.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
-    rs.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
+    for parser in (f, rs):
+        parser.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
+        parser.add_argument("--jacobian-every", type=int, help="rft.jacobian_every (default: the config's)")
     nd = sub.add_parser("node", help="the ROS 2 node's unpaced real-time factor on a terrain")
     nd.add_argument("--run-config", default="run_rft")
     nd.add_argument("--sim-s", type=float, default=3.0)

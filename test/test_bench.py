@@ -42,10 +42,14 @@ def test_bench_prints_one_line_per_case(tmp_path, capsys):
 
 def test_bench_rest_prints_one_line_per_screw_with_each_drop(capsys):
     """``bench rest``: a line per screw, an entry per drop gap; the resting craft's terrain carries
-    its weight (within 2 %) and it creeps slower than twice the regularisation speed."""
+    its weight (within 2 %) and it creeps slower than twice the regularisation speed; so too at
+    the fast operating point of docs/rft.md "Speed" (a 4 ms interval, the damping refreshed every
+    16th), which the line names."""
     bench.main(["rest", "--screws", "P6", "P8", "--gaps-mm", "0.4", "0.8"])
+    bench.main(["rest", "--screws", "P6", "--gaps-mm", "0.4", "0.8", "--interval-s", "0.004", "--jacobian-every", "16"])
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("rest ")]
-    assert [re.search(r"screw=(P\d)", ln).group(1) for ln in lines] == ["P6", "P8"]
+    assert [re.search(r"screw=(P\d)", ln).group(1) for ln in lines] == ["P6", "P8", "P6"]
+    assert "interval_s=0.002 jacobian_every=4 " in lines[0] and "interval_s=0.004 jacobian_every=16 " in lines[2]
     for ln in lines:
         v_reg = float(re.search(r"v_reg_mm_s=([0-9.]+)", ln).group(1))
         entries = re.findall(r"gap_mm=([0-9.]+): v_z_mm_s=([-+0-9.]+)/([0-9.]+) force_over_weight=([0-9.]+)", ln)
