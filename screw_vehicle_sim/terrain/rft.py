@@ -181,6 +181,13 @@ def _rotated(R, x, y, z):
     return R[0] * x + R[1] * y + R[2] * z, R[3] * x + R[4] * y + R[5] * z, R[6] * x + R[7] * y + R[8] * z
 
 
+@njit(cache=True, inline="always")
+def _plus_wrench(w, fx, fy, fz, rx, ry, rz):
+    """The wrench ``w`` (force, torque) plus a force f applied at lever arm r."""
+    return (w[0] + fx, w[1] + fy, w[2] + fz, w[3] + ry * fz - rz * fy, w[4] + rz * fx - rx * fz,
+            w[5] + rx * fy - ry * fx)
+
+
 @njit(cache=True, fastmath=True, error_model="numpy")
 def mesh_wrench(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
                 side_k, v_reg, ramp, inertial_rho):
@@ -189,7 +196,7 @@ def mesh_wrench(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, 
     and normals in the body frame (rows x, y, z: the loop reads them contiguously); the pose
     ``R``, ``pos`` and the twist (``vel`` at ``pos``, ``omega``). ``rho_g`` = rho g [Pa/m];
     ``inertial_rho`` = coefficient x rho [kg/m^3]."""
-    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+    wrench = (0.0,) * 6
     submerged = 0
     R = _entries(R)
     z0, v0, v1, v2, o0, o1, o2 = pos[2], vel[0], vel[1], vel[2], omega[0], omega[1], omega[2]
@@ -201,13 +208,8 @@ def mesh_wrench(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, 
         fx, fy, fz = element_traction(d, nx, ny, nz, area[i], v0 + o1 * rz - o2 * ry, v1 + o2 * rx - o0 * rz,
                                       v2 + o0 * ry - o1 * rx, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
                                       inertial_rho)
-        w0 += fx
-        w1 += fy
-        w2 += fz
-        w3 += ry * fz - rz * fy
-        w4 += rz * fx - rx * fz
-        w5 += rx * fy - ry * fx
-    return np.array([w0, w1, w2, w3, w4, w5]), submerged
+        wrench = _plus_wrench(wrench, fx, fy, fz, rx, ry, rz)
+    return np.array(wrench), submerged
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -268,19 +270,14 @@ def mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, surface_z, rho
     _triangle_forces(*args, 1.0, 0.0, 0.0, scratch[7:10])
     _triangle_forces(*args, 0.0, 1.0, 0.0, scratch[10:13])
     _triangle_forces(*args, 0.0, 0.0, 1.0, scratch[13:16])
-    w0 = w1 = w2 = w3 = w4 = w5 = 0.0
+    wrench = (0.0,) * 6
     dvv = dvw = dwv = dww = (0.0,) * 9  # the blocks of D, row-major
     submerged = 0
     for i in range(c_body.shape[1]):
         fx, fy, fz, rx, ry, rz, h = (scratch[0, i], scratch[1, i], scratch[2, i], scratch[3, i], scratch[4, i],
                                      scratch[5, i], scratch[6, i])
         submerged += 1 if surface_z - (pos[2] + rz) > 0.0 else 0  # (an emerged triangle's terms are all 0)
-        w0 += fx
-        w1 += fy
-        w2 += fz
-        w3 += ry * fz - rz * fy
-        w4 += rz * fx - rx * fz
-        w5 += rx * fy - ry * fx
+        wrench = _plus_wrench(wrench, fx, fy, fz, rx, ry, rz)
         K = ((scratch[7, i] - fx) / h, (scratch[10, i] - fx) / h, (scratch[13, i] - fx) / h,
              (scratch[8, i] - fy) / h, (scratch[11, i] - fy) / h, (scratch[14, i] - fy) / h,
              (scratch[9, i] - fz) / h, (scratch[12, i] - fz) / h, (scratch[15, i] - fz) / h)
@@ -295,7 +292,7 @@ def mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, surface_z, rho
         for b_ in range(3):
             D[a_, b_], D[a_, 3 + b_] = dvv[3 * a_ + b_], dvw[3 * a_ + b_]
             D[3 + a_, b_], D[3 + a_, 3 + b_] = dwv[3 * a_ + b_], dww[3 * a_ + b_]
-    return np.array([w0, w1, w2, w3, w4, w5]), D, submerged
+    return np.array(wrench), D, submerged
 
 
 @njit(cache=True)
