@@ -20,8 +20,8 @@ repeat, so that our figure is quoted as a ratio measured on the same machine at 
 ``rft``: real-time factor of a craft run on the RFT terrain (``bench_rft``), the share of it
 spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
 simulated second, so the speed-up is a ratio measured at the same time. ``--interval-s`` and
-``--jacobian-every`` (``rft`` and ``rest``) override the medium's coupling interval and damping
-refresh: the trade of speed against accuracy (docs/rft.md "Speed").
+``--jacobian-every`` (``rft`` and ``rest``, like ``--newton-iterations``) override the medium's
+coupling interval and damping refresh: the trade of speed against accuracy (docs/rft.md "Speed").
 
 ``rest``: the craft dropped on the RFT half-space with its motors at 0 rpm (1.5 s at Earth
 gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
@@ -265,9 +265,9 @@ def bench_analysis(args) -> None:
 
 
 def _rft_overrides(args) -> dict:
-    """The ``rft`` block of ``--interval-s``, ``--jacobian-every`` and (``rest``) ``--newton-iterations``."""
+    """The ``rft`` block of ``--interval-s``, ``--jacobian-every`` and ``--newton-iterations``."""
     given = {"interval_s": args.interval_s, "jacobian_every": args.jacobian_every,
-             "newton_iterations": getattr(args, "newton_iterations", None)}
+             "newton_iterations": args.newton_iterations}
     return {k: v for k, v in given.items() if v is not None}
 
 
@@ -429,8 +429,8 @@ def main(argv=None) -> int:
     rs.add_argument("--screws", nargs="+", default=["P6"])
     rs.add_argument("--gravity", nargs="+", default=["earth"])
     rs.add_argument("--gaps-mm", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
-    rs.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
     for parser in (f, rs):
+        parser.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
         parser.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
         parser.add_argument("--jacobian-every", type=int, help="rft.jacobian_every (default: the config's)")
     nd = sub.add_parser("node", help="the ROS 2 node's unpaced real-time factor on a terrain")

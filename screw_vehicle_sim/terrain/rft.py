@@ -462,7 +462,7 @@ class RftTerrain:
             R, pos = quat_matrix(mesh.orientation), np.asarray(mesh.position, float)
             self._rotations[k], self._positions[k], self._twists[k, :3], self._twists[k, 3:] = R, pos, vel, omega
             if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
-                wrench[k], self.n_submerged[k] = 0.0, 0
+                self.n_submerged[k] = 0  # (its row of ``wrench`` stays zero)
                 if with_jacobian:
                     self._damping[k] = 0.0
                 continue
