@@ -20,6 +20,7 @@ import argparse
 import json
 import logging
 import math
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -83,7 +84,8 @@ def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, 
 
     base = load_run_config(config_name)
     screw, rpm, gravity = parse_case(case)
-    jobs = []
+    made = _runs_by_config(out.parent)
+    jobs, reused = [], 0
     for seed in range(seeds):  # bed by bed: a check stopped early leaves whole pairs
         for name, fields in levels.items():
             target = out / f"{screw}_{rpm:g}rpm_{gravity}_{name}_s{seed}"
@@ -92,8 +94,16 @@ def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, 
             cfg = config_at(base, {"screw": screw, "rpm": rpm, "gravity": gravity} | fields, seed)
             cfg = cfg.with_overrides(duration_s=scaled_duration_s(duration_s or base.run.duration_s,
                                                                   cfg.run.gravity_m_s2))
-            jobs.append((cfg.model_dump(mode="json"), str(target)))
-    log.info("%s: %d runs to do (%d done already)", out, len(jobs), len(levels) * seeds - len(jobs))
+            config = cfg.model_dump(mode="json")
+            source = made.get(_config_key(config))
+            if source is not None:  # e.g. the width check's reference bed is the coupling check's
+                shutil.copytree(source, target)
+                log.info("%s: the same run as %s, copied", target.name, source)
+                reused += 1
+                continue
+            jobs.append((config, str(target)))
+    log.info("%s: %d runs to do (%d done already, %d of them copied from another check)", out, len(jobs),
+             len(levels) * seeds - len(jobs), reused)
     t0 = time.perf_counter()
 
     def done(n: int, line: str) -> None:
@@ -113,6 +123,27 @@ def _ensemble(config_name: str, case: str, levels: dict[str, dict], seeds: int, 
     else:
         for n, job in enumerate(jobs, 1):
             done(n, _run_saved(*job))
+
+
+def _config_key(config: dict) -> str:
+    """A run configuration as one comparable string, its defaults filled in by today's schema (a
+    run saved before a field was added compares equal to one with that field at its default)."""
+    from .runs import RunConfig
+
+    return json.dumps(RunConfig.model_validate(config).model_dump(mode="json"), sort_keys=True)
+
+
+def _runs_by_config(folder: Path) -> dict[str, Path]:
+    """The runs saved under ``folder``'s checks (``folder/<check>/<run>/run.json``) by their
+    configuration: a run is a function of its configuration (its bed seed included), so one
+    already made for one check serves another that asks for the same."""
+    runs = {}
+    for f in sorted(folder.glob("*/*/run.json")):
+        try:
+            runs.setdefault(_config_key(json.loads(f.read_text())["config"]), f.parent)
+        except (ValueError, KeyError):  # unreadable or of a schema no longer valid: not a match
+            continue
+    return runs
 
 
 def _run_saved(config: dict, target: str, single_thread: bool = False) -> str:

@@ -108,9 +108,10 @@ def test_the_coupling_check_reports_the_difference_at_equal_end_pitch(tmp_path):
 def test_a_check_runs_each_level_on_each_bed_resumes_and_reports(tmp_path, capsys):
     """``reproduce coupling --seeds 3`` on the RFT terrain (whose coupling interval is its own
     ``rft.interval_s``, so ``coupling_steps`` changes nothing, and which has no bed to seed):
-    three runs a level, one folder a run, nothing run again on a second call, and the report
-    pairs them: 0 % difference, within 2 %."""
-    from screw_vehicle_sim.reproduce import run_coupling_study
+    three runs a level, one folder a run, nothing run again on a second call, the report
+    pairs them: 0 % difference, within 2 %; and another check asking for a run already made
+    copies it."""
+    from screw_vehicle_sim.reproduce import _ensemble, run_coupling_study
 
     run_coupling_study("run_rft", "P6:60:earth", [1, 2], tmp_path, seeds=3, duration_s=1.5)
     dirs = sorted(p.name for p in (tmp_path / "coupling").iterdir())
@@ -121,3 +122,11 @@ def test_a_check_runs_each_level_on_each_bed_resumes_and_reports(tmp_path, capsy
     md = report(tmp_path)
     row = next(line for line in md.splitlines() if line.startswith("| 5 |"))
     assert "| 3 (0) |" in row and "+0.0% (paired, 3 beds" in row and row.rstrip("| ").endswith("within")
+
+    # another check of the same folder whose level is the configuration's own (as the width
+    # check's reference bed is the coupling check's) is given the runs already made
+    _ensemble("run_rft", "P6:60:earth", {"own": {"run.coupling_steps": 10}}, 3, tmp_path / "other", 1, 1.5)
+    assert "simulated in" not in capsys.readouterr().out  # copied, not run again
+    made = (tmp_path / "coupling" / "P6_60rpm_earth_c10_s0" / "run.json").read_text()
+    for s in range(3):  # with no bed to seed, one configuration: the first run made of it
+        assert (tmp_path / "other" / f"P6_60rpm_earth_own_s{s}" / "run.json").read_text() == made
