@@ -11,11 +11,10 @@ from screw_vehicle_sim.diagnosis.effects import BUILTIN, Effect, Parameter, Regi
 from screw_vehicle_sim.diagnosis.measurements import MeasurementSet
 from screw_vehicle_sim.diagnosis.model import Model, Predictor, load_model_spec
 from screw_vehicle_sim.diagnosis.report import write_report
-from screw_vehicle_sim.diagnosis.twin import twin_measurements
-from screw_vehicle_sim.diagnosis.workflow import compare, improve
+from screw_vehicle_sim.diagnosis.twin import TWIN_CONDITIONS as CONDITIONS
+from screw_vehicle_sim.diagnosis.twin import twin_experiment, twin_measurements
+from screw_vehicle_sim.diagnosis.workflow import compare
 from screw_vehicle_sim.errors import ConfigError
-
-CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P4", "P6", "P8") for r in (45, 75, 105)]
 
 
 # ----------------------------------------------------------------- effects and measurement sets
@@ -214,12 +213,6 @@ def lab(tmp_path_factory):
         yield SimpleNamespace(spec=spec, model=Model.from_spec(spec), predictor=predictor)
 
 
-def _twin(lab, hidden: dict, model: Model | None = None):
-    truth = (model or lab.model).with_effects(hidden)
-    meas = twin_measurements(truth, CONDITIONS, lab.predictor, trials=3, seed=1)
-    return truth, meas
-
-
 @pytest.mark.parametrize("effect, parameter, value", [
     ("tether_drag", "force_n", 0.28),
     ("payload_mass", "added_mass_kg", 0.15),
@@ -227,10 +220,8 @@ def _twin(lab, hidden: dict, model: Model | None = None):
     ("bed_packing", "resistance_scale", 1.4),
 ])
 def test_a_hidden_effect_is_found_fitted_and_the_error_falls(lab, effect, parameter, value):
-    truth, meas = _twin(lab, {effect: {parameter: value}})
-    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
-    noise_floor = compare(truth, meas, lab.predictor).chi2_red  # the true model's own misfit
-    _assert_found(steps, noise_floor, effect, parameter, value)
+    twin = twin_experiment(lab.model, {effect: {parameter: value}}, lab.predictor)
+    _assert_found(twin.steps, twin.noise_floor(lab.predictor), effect, parameter, value)
 
 
 def _assert_found(steps, noise_floor, effect, parameter, value, holdout_fall=0.7):
@@ -287,7 +278,8 @@ def test_on_the_dem_a_hidden_gear_ratio_error_is_found_fitted_and_the_error_fall
 def test_an_existing_effect_at_a_wrong_value_is_recalibrated(lab):
     from screw_vehicle_sim.diagnosis.workflow import fit
 
-    _, meas = _twin(lab, {"payload_mass": {"added_mass_kg": 0.15}})
+    truth = lab.model.with_effects({"payload_mass": {"added_mass_kg": 0.15}})
+    meas = twin_measurements(truth, CONDITIONS, lab.predictor, trials=3, seed=1)
     wrong = lab.model.with_effects({"payload_mass": {"added_mass_kg": 0.05}})
     before = compare(wrong, meas, lab.predictor, n_params=1)
     f = fit(before, lab.predictor, ["payload_mass"])
@@ -297,8 +289,7 @@ def test_an_existing_effect_at_a_wrong_value_is_recalibrated(lab):
 
 
 def test_null_twin_accepts_nothing(lab):
-    _, meas = _twin(lab, {})
-    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    steps = twin_experiment(lab.model, {}, lab.predictor).steps
     assert all(s.decision is None or not s.decision.accepted for s in steps)
     assert "none of the candidates" in steps[0].diagnosis.verdict
 
@@ -312,8 +303,7 @@ def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(l
     # of the better fit's chi2_red (2.08: the noise estimated from three trials) it is within
     # 3 sigma, so the pair is flagged and neither accepted (docs/diagnosis.md). (At 8 % the
     # misfit is 2000: the 5 % of it the two fingerprints do not share tells them apart.)
-    _, meas = _twin(lab, {"gear_ratio_error": {"ratio_scale": 1.04}})
-    steps = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    steps = twin_experiment(lab.model, {"gear_ratio_error": {"ratio_scale": 1.04}}, lab.predictor).steps
     d = steps[0].diagnosis
     pairs = [set(e["pair"]) for e in d.confounded]
     assert {"gear_ratio_error", "grain_shape"} in pairs, d.confounded
@@ -328,12 +318,12 @@ def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(l
 def test_an_out_of_library_effect_is_not_explained_until_its_plug_in_is_registered(lab, tmp_path):
     user_spec = lab.spec.model_copy(update={"plugins": ["test.effect_plugins:Bulldozing"]})
     user = Model.from_spec(user_spec)
-    _, meas = _twin(lab, {"bulldozing": {"drag_coefficient": 60.0}}, model=user)
-    before = improve(lab.model, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    hidden = {"bulldozing": {"drag_coefficient": 60.0}}
+    before = twin_experiment(lab.model, hidden, lab.predictor, truth_of=user).steps
     assert all(s.decision is None or not s.decision.accepted for s in before), before[0].decision.reasons()
     assert "none of the candidates" in before[0].diagnosis.verdict
     assert any("velocity_m_s" in line for line in before[0].diagnosis.structure)
-    after = improve(user, meas, lab.predictor, max_effects=1, top=3, final_diagnosis=False)
+    after = twin_experiment(user, hidden, lab.predictor).steps  # the same trials (the same draw)
     dec = after[0].decision
     assert after[0].diagnosis.candidates[0].name == "bulldozing" and dec.accepted, dec.reasons()
     assert dec.fit.comparison.chi2 < 0.2 * after[0].comparison.chi2

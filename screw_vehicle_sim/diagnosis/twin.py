@@ -12,12 +12,17 @@ The measurement then goes through the same trial analysis as a lab recording.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .measurements import MeasurementSet
 from .model import Model, Predictor
+from .workflow import Step, compare, improve
 
 TRIAL_SEED_OFFSET = 1000  # trials' seeds start here, apart from the model's own seeds (0, 1, ...)
+# the RFT twins' grid (test/test_diagnosis.py, twins_report): the three screws at three speeds
+TWIN_CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P4", "P6", "P8") for r in (45, 75, 105)]
 
 
 def twin_measurements(truth: Model, conditions: list[dict], predictor: Predictor, trials: int = 3,
@@ -47,6 +52,31 @@ def twin_measurements(truth: Model, conditions: list[dict], predictor: Predictor
     return MeasurementSet.from_trials(trial_rows, outputs, name=name, extra_keys=extra,
                                       source=f"twin: truth {truth.label()}, {trials} trials, bed scatter "
                                              f"{bed_scatter:.0%}, seed {seed}")
+
+
+@dataclass
+class TwinExperiment:
+    """A twin experiment's truth, its measurements and the one step ``improve`` took on them."""
+
+    truth: Model
+    measurements: MeasurementSet
+    steps: list[Step]
+
+    def noise_floor(self, predictor: Predictor) -> float:
+        """The truth's own chi2_red against the measurements: what no fit can go below."""
+        return compare(self.truth, self.measurements, predictor).chi2_red
+
+
+def twin_experiment(model: Model, hidden: dict, predictor: Predictor, conditions: list[dict] = TWIN_CONDITIONS,
+                    trials: int = 3, seed: int = 1, truth_of: Model | None = None, top: int = 3,
+                    candidates: list[str] | None = None) -> TwinExperiment:
+    """The twin protocol: ``trials`` trials at every condition of ``truth_of`` (default: ``model``
+    itself) with the ``hidden`` effects, noise draw ``seed``; then one step of ``improve`` on
+    ``model`` (at most one effect added, the ``top`` ranked fitted for real, no diagnosis after)."""
+    truth = (truth_of or model).with_effects(hidden)
+    meas = twin_measurements(truth, conditions, predictor, trials=trials, seed=seed)
+    steps = improve(model, meas, predictor, max_effects=1, candidates=candidates, top=top, final_diagnosis=False)
+    return TwinExperiment(truth, meas, steps)
 
 
 def write_trials_csv(meas: MeasurementSet, path) -> None:

@@ -26,10 +26,8 @@ from pathlib import Path
 
 from .model import Model, Predictor, load_model_spec
 from .report import write_report
-from .twin import twin_measurements
-from .workflow import compare, improve
-
-CONDITIONS = [{"screw": s, "rpm": float(r), "gravity": "earth"} for s in ("P4", "P6", "P8") for r in (45, 75, 105)]
+from .twin import twin_experiment
+from .workflow import compare
 TWINS = [  # (label, hidden effects, the model under test has the user's plug-in)
     ("tether", {"tether_drag": {"force_n": 0.28}}, False),
     ("payload", {"payload_mass": {"added_mass_kg": 0.15}}, False),
@@ -82,13 +80,11 @@ def rft_twins(out: Path, predictor: Predictor) -> list[str]:
     rows = list(HEADER)
     for label, hidden, with_plugin in TWINS:
         t0, runs0 = time.perf_counter(), predictor.runs_done
-        truth = user.with_effects(hidden)
-        meas = twin_measurements(truth, CONDITIONS, predictor, trials=3, seed=1)
-        steps = improve(user if with_plugin else base, meas, predictor, max_effects=1, top=3, final_diagnosis=False)
-        floor = compare(truth, meas, predictor).chi2_red
-        rows.append(twin_row(label, hidden, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0))
+        twin = twin_experiment(user if with_plugin else base, hidden, predictor, truth_of=user)
+        rows.append(twin_row(label, hidden, twin.steps, twin.noise_floor(predictor), predictor.runs_done - runs0,
+                             time.perf_counter() - t0))
         if label.startswith("out of library"):
-            write_report(steps, out / ("bulldozing_after" if with_plugin else "bulldozing_before"),
+            write_report(twin.steps, out / ("bulldozing_after" if with_plugin else "bulldozing_before"),
                          user_spec if with_plugin else spec, title=f"Twin: {label}")
         print(rows[-1], flush=True)
     return rows
@@ -103,16 +99,16 @@ def confounded_draws(predictor: Predictor, draws: int, scales=CONFOUNDED_SCALES)
     rows = ["| gear ratio | draw | chi2 before (truth's) | fits: chi2 after (chi2_red) | dispersion | "
             "flagged | accepted |", "|---|---|---|---|---|---|---|"]
     for scale in scales:
-        truth = base.with_effects({"gear_ratio_error": {"ratio_scale": scale}})
+        hidden = {"gear_ratio_error": {"ratio_scale": scale}}
         for seed in range(1, draws + 1):
-            meas = twin_measurements(truth, CONDITIONS, predictor, trials=3, seed=seed)
-            steps = improve(base, meas, predictor, max_effects=1, top=3, final_diagnosis=False)
-            d, dec = steps[0].diagnosis, steps[0].decision
+            twin = twin_experiment(base, hidden, predictor, seed=seed)
+            d, dec = twin.steps[0].diagnosis, twin.steps[0].decision
             fits = ", ".join(f"{c.name} {c.fit.comparison.chi2:.1f} ({c.fit.comparison.chi2_red:.2f})"
                              for c in d.candidates if c.fit is not None)
             pair = next((e for e in d.confounded if set(e["pair"]) == {"gear_ratio_error", "grain_shape"}), None)
             dispersion = "" if pair is None else f"{pair['dispersion']:.2f}"
-            rows.append(f"| {scale:g} | {seed} | {d.comparison.chi2:.1f} ({compare(truth, meas, predictor).chi2:.1f}) "
+            truth_chi2 = compare(twin.truth, twin.measurements, predictor).chi2
+            rows.append(f"| {scale:g} | {seed} | {d.comparison.chi2:.1f} ({truth_chi2:.1f}) "
                         f"| {fits} | {dispersion} | {'yes' if pair else 'no'} "
                         f"| {dec.fit.names[0][0] if dec and dec.accepted else 'none'} |")
             print(rows[-1], flush=True)
@@ -129,10 +125,8 @@ def dem_twin(predictor: Predictor, duration_s: float, trials: int, seeds: int, c
     spec = type(base).model_validate(base.model_dump() | {"duration_s": duration_s, "seeds": seeds})
     model = Model.from_spec(spec)
     t0, runs0 = time.perf_counter(), predictor.runs_done
-    truth = model.with_effects(hidden)
-    meas = twin_measurements(truth, conditions, predictor, trials=trials, seed=1)
-    steps = improve(model, meas, predictor, max_effects=1, candidates=list(candidates), top=2, final_diagnosis=False)
-    floor = compare(truth, meas, predictor).chi2_red
+    twin = twin_experiment(model, hidden, predictor, conditions, trials=trials, top=2, candidates=list(candidates))
+    steps, floor = twin.steps, twin.noise_floor(predictor)
     label = (f"{next(iter(hidden))}, DEM ({len(conditions)} conditions, {duration_s:g} s runs, {trials} trials, "
              f"{seeds} beds a prediction)")
     row = twin_row(label, hidden, steps, floor, predictor.runs_done - runs0, time.perf_counter() - t0)
