@@ -28,6 +28,7 @@ from .model import Model, Predictor, load_model_spec
 from .report import write_report
 from .twin import twin_experiment
 from .workflow import compare
+
 TWINS = [  # (label, hidden effects, the model under test has the user's plug-in)
     ("tether", {"tether_drag": {"force_n": 0.28}}, False),
     ("payload", {"payload_mass": {"added_mass_kg": 0.15}}, False),
