@@ -49,7 +49,7 @@ def _run(args) -> int:
         cfg = cfg.with_overrides(**over)
     if args.cache_dir:
         cfg = cfg.model_copy(update={"cache_dir": args.cache_dir})
-    result = run(cfg)
+    result = run(cfg, keep_on_interrupt=True)  # Ctrl-C saves the series so far (exit 3)
     out = result.save(args.out)
     print(format_summary(result.summary))
     print(f"saved: {out}/run.npz, run.json, run.png")

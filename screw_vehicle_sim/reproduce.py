@@ -292,14 +292,20 @@ CHECK_TOLERANCE = 0.02  # the issue's bound: halving the interval moves the velo
 # the state a run ends in that moves its velocity most (nosed down 10 deg, the coarse craft drives
 # some 4 mm/s faster than level, and which it takes varies between beds and between levels)
 CHECK_COVARIATE = ("pitch_angle_end_rad", "end pitch [deg] (positive: nose up)", math.degrees)
+# a run "tips" when the craft's largest tilt from level passes this: no run of the coarse
+# craft on the lab-width bed went past 14 deg (56 runs), two on the 260 mm bed did (a bound set
+# after seeing those runs: its test is a pointer, not a confirmation)
+CHECK_TIPPED_DEG = 15.0
 
 
 def check_sections(out: Path, plt) -> list[str]:
     """The report's sections of the width and coupling checks (``out/width``, ``out/coupling``):
     per case and level the runs' mean steady velocity, and each level's difference from the
     reference (``analysis.campaign.level_effects``: paired over the shared beds), with a plot;
-    then the same difference at equal end pitch (``covariate_adjusted_effects``), with its plot."""
-    from .analysis.campaign import covariate_adjusted_effects, level_effects
+    then the same difference robust to one bed's run going its own way (the median, and the runs
+    tipped past ``CHECK_TIPPED_DEG`` per level, ``count_effects``), and at equal end pitch
+    (``covariate_adjusted_effects``), with its plot."""
+    from .analysis.campaign import count_effects, covariate_adjusted_effects, level_effects
 
     text: list[str] = []
     panels, state_panels = [], []
@@ -311,11 +317,13 @@ def check_sections(out: Path, plt) -> list[str]:
         for (screw, rpm, g), rs in cases.items():
             values: dict[float, dict[int, float]] = {}
             state: dict[float, dict[int, float]] = {}
+            tipped: dict[float, dict[int, bool]] = {}
             for r in rs:
                 v = r["steady_velocity_m_s"] if r["steady_reached"] else math.nan
                 seed = int(r["dir"].rsplit("_s", 1)[1])  # bed seed offset
                 values.setdefault(level_of(r), {})[seed] = v
                 state.setdefault(level_of(r), {})[seed] = CHECK_COVARIATE[2](r.get(CHECK_COVARIATE[0], math.nan))
+                tipped.setdefault(level_of(r), {})[seed] = math.degrees(r.get("max_tilt_rad", 0.0)) > CHECK_TIPPED_DEG
             ref = pick(values)
             effects = level_effects(values, ref, CHECK_TOLERANCE)
             text += ["", f"## {title}: {screw} at {rpm:g} rpm, g = {g:g} m/s^2", "",
@@ -331,6 +339,7 @@ def check_sections(out: Path, plt) -> list[str]:
                 more = f"; about {e['beds_needed']} beds would tell" if math.isfinite(e["beds_needed"]) else ""
                 how = f"paired, {e['shared']} beds, r = {e['pair_correlation']:.2f}" if e["paired"] else "unpaired"
                 text.append(head + f" {e['difference']:+.1%} ({how}) | {lo:+.1%} .. {hi:+.1%} | {e['verdict']}{more} |")
+            text += _robust_section(effects, count_effects(tipped, ref), label, scale)
             adjusted = covariate_adjusted_effects(values, state, ref, CHECK_TOLERANCE)
             text += _adjusted_section(adjusted, label, scale)
             panels.append((f"{sub}: {screw} {rpm:g} rpm, g = {g:g}", label, scale, values, effects))
@@ -357,6 +366,29 @@ def check_sections(out: Path, plt) -> list[str]:
     if state_panels:
         _plot_state_panels(state_panels, out / "checks_end_pitch.png", plt)
         text += ["", "![the paired differences against the end pitch's](checks_end_pitch.png)"]
+    return text
+
+
+def _robust_section(effects: list[dict], tipped: list[dict], label: str, scale: float) -> list[str]:
+    """The check's table robust to one bed's run going its own way: the median paired difference
+    with its distribution-free interval (``analysis.campaign.median_interval``), and the runs that
+    tipped past ``CHECK_TIPPED_DEG`` at each level (Fisher's exact test against the reference)."""
+    counts = {t["level"]: t for t in tipped}
+    text = ["", f"Robust to one bed's run going its own way: the median of the paired differences (95 % "
+            f"interval from order statistics, whatever their distribution) and the runs whose largest tilt "
+            f"passed {CHECK_TIPPED_DEG:g} deg", "",
+            f"| {label} | median difference | 95 % interval | tipped past {CHECK_TIPPED_DEG:g} deg "
+            "| Fisher p against the reference |", "|---|---|---|---|---|"]
+    for e in effects:
+        t = counts[e["level"]]
+        tips = f"{t['events']} of {t['runs']}"
+        if "median_difference" not in e:
+            text.append(f"| {e['level'] * scale:.4g} | {'reference' if e['reference'] else '-'} | | {tips} | |")
+            continue
+        lo, hi = e["median_interval"]
+        interval = f"{lo:+.1%} .. {hi:+.1%}" if math.isfinite(lo) else "too few beds"
+        text.append(f"| {e['level'] * scale:.4g} | {e['median_difference']:+.1%} | {interval} | {tips} "
+                    f"| {t.get('p_value', math.nan):.2g} |")
     return text
 
 

@@ -261,7 +261,8 @@ class _Recorder:
             self.rows.setdefault(k, []).append(np.asarray(v).copy() if isinstance(v, np.ndarray) else v)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.rows.items()}
+        n = min((len(v) for v in self.rows.values()), default=0)  # an add cut short by Ctrl-C leaves a partial row
+        return {k: np.asarray(v[:n]) for k, v in self.rows.items()}
 
 
 def yaw_rad(q) -> np.ndarray:
@@ -272,9 +273,12 @@ def yaw_rad(q) -> np.ndarray:
 
 
 def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = None,
-        external_load: ExternalLoadOf | None = None) -> RunResult:
+        external_load: ExternalLoadOf | None = None, keep_on_interrupt: bool = False) -> RunResult:
     """Run the protocol of the module doc. ``bed`` skips preparation (it must be at the run's
-    gravity); ``external_load(model)``: any other load on the craft (``craft_sim.ExternalLoadOf``)."""
+    gravity); ``external_load(model)``: any other load on the craft (``craft_sim.ExternalLoadOf``).
+    ``keep_on_interrupt``: a KeyboardInterrupt (Ctrl-C, SIGINT) ends the run as a failure with the
+    series recorded so far, as a diverging step does (for a long run by hand; a campaign leaves it
+    off, or it would take an interrupted run for a finished one)."""
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
     revision = git_revision()  # now: a worker's first run would otherwise take it when it ends
@@ -297,20 +301,22 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
             next_command += rp.command_period_s
         try:
             sim.step()
-        except TimestepError as err:  # the state blew up: keep what was recorded before it
-            if not rec.rows:
+            s = sim.sample()
+            rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation,
+                    velocity_m_s=s.velocity_m_s, angular_velocity_rad_s=s.angular_velocity_rad_s,
+                    screw_rpm=s.screw_rpm, screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
+                    screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
+                    markers_m=s.markers_m, grain_force_n=craft.last_wrench[:3],
+                    part_force_n=craft.last_part_force, n_particles=s.n_particles,
+                    wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
+        except (TimestepError, KeyboardInterrupt) as err:  # keep what was recorded before it
+            interrupted = isinstance(err, KeyboardInterrupt)
+            if not rec.rows or (interrupted and not keep_on_interrupt):
                 raise
-            failure = str(err)
+            failure = (f"interrupted by the user (KeyboardInterrupt) at t = {sim.time_s:.4g} s" if interrupted
+                       else str(err))
             log.error("run stopped at t = %.4g s: %s; the series up to there are kept", sim.time_s, failure)
             break
-        s = sim.sample()
-        rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation, velocity_m_s=s.velocity_m_s,
-                angular_velocity_rad_s=s.angular_velocity_rad_s, screw_rpm=s.screw_rpm,
-                screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
-                screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
-                markers_m=s.markers_m,
-                grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force, n_particles=s.n_particles,
-                wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
         now = time.perf_counter()
         if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
             last_log = now

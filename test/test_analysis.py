@@ -201,6 +201,54 @@ def test_a_level_effect_paired_over_beds_is_resolved_where_the_beds_scatter_far_
     assert apart["beds_needed"] > 12 and abs(apart["interval"][1] - apart["interval"][0]) > 0.04
 
 
+def test_the_median_paired_difference_stands_where_one_bed_carries_the_mean():
+    """The width check's case: 21 beds whose runs differ by +0.5 % +- 2 %, and one bed whose
+    run reared up and lost 40 %. The mean moves by 2 % and its interval widens; the median and
+    its order-statistics interval ([x_(6), x_(16)] of 21, which covers 97.3 %) stay near +0.5 %.
+    Drawn 2000 times without the outlier, the interval holds the true median at least 95 % of
+    the time; with five beds there are too few for a 95 % interval."""
+    from scipy import stats
+
+    from screw_vehicle_sim.analysis.campaign import level_effects, median_interval
+
+    rng = np.random.default_rng(11)
+    ref = dict(enumerate(0.058 * np.exp(rng.normal(0.0, 0.03, 22))))
+    other = {s: v * (1.005 + rng.normal(0.0, 0.02)) for s, v in ref.items()}
+    other[7] = 0.6 * ref[7]
+    e = level_effects({0.26: other, 0.20: ref}, 0.20)[1]
+    d = np.sort([(other[s] - ref[s]) / np.mean(list(ref.values())) for s in range(22)])
+    assert e["median_difference"] == pytest.approx(np.median(d), rel=1e-12)
+    assert e["difference"] < e["median_difference"] - 0.01  # the one bed drags the mean
+    assert abs(e["median_difference"] - 0.005) < 0.01
+    m, lo, hi = median_interval(d[1:])  # the 21 others
+    assert (lo, hi) == (d[1:][5], d[1:][15])
+    assert 1 - 2 * stats.binom.cdf(5, 21, 0.5) == pytest.approx(0.973, abs=1e-3)
+    hits = 0
+    for _ in range(2000):
+        _, lo, hi = median_interval(rng.normal(0.005, 0.02, 21))
+        hits += lo <= 0.005 <= hi
+    assert hits / 2000 >= 0.95
+    assert all(math.isnan(x) for x in median_interval([1.0, 2.0, 3.0, 4.0, 5.0])[1:])
+    assert median_interval([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])[1:] == (1.0, 6.0)  # 6 values: 1 - 2/64 > 95 %
+
+
+def test_a_count_effect_is_fishers_exact_test_of_the_two_levels():
+    """Two runs of 22 tipped at one level, none of 56 at the reference: under the null the two
+    tipped runs fall in the 22 with probability C(22, 2) / C(78, 2) = 0.077 (the more uneven
+    split, both in the 56, is likelier than the one seen, so the two-sided p is that one
+    term); an equal split gives p = 1."""
+    from screw_vehicle_sim.analysis.campaign import count_effects
+
+    wide = {s: s in (0, 7) for s in range(22)}
+    lab = {s: False for s in range(56)}
+    ref, other = count_effects({0.20: lab, 0.26: wide}, 0.20)
+    assert ref["reference"] and (ref["events"], ref["runs"]) == (0, 56) and "p_value" not in ref
+    assert (other["events"], other["runs"]) == (2, 22)
+    assert other["p_value"] == pytest.approx(math.comb(22, 2) / math.comb(78, 2), rel=1e-9)
+    same = count_effects({1: {0: True, 1: False}, 2: {0: True, 1: False}}, 1)[1]
+    assert same["p_value"] == pytest.approx(1.0)
+
+
 def test_a_level_effect_hidden_by_an_end_state_is_resolved_at_equal_state():
     """The coupling check's case: each run ends in an attitude (pitch, drawn anew for every run:
     sd 6 deg) that moves its velocity by -0.7 % a degree, far more than the level does. Paired

@@ -111,3 +111,24 @@ def test_a_run_that_blows_up_part_way_hands_back_what_it_recorded(coarse, monkey
     assert "STOPPED EARLY" in format_summary(r.summary)
     r.save(tmp_path)  # and it can be saved like any run
     assert (tmp_path / "run.npz").is_file()
+
+
+def test_ctrl_c_ends_a_run_by_hand_with_what_it_recorded_and_a_campaigns_run_with_nothing(coarse, monkeypatch):
+    from screw_vehicle_sim.craft_sim import BedSimulation
+
+    real_step, calls = BedSimulation.step, []
+
+    def interrupted_step(self):  # Ctrl-C during the 21st interval
+        calls.append(1)
+        if len(calls) == 21:
+            raise KeyboardInterrupt
+        real_step(self)
+
+    monkeypatch.setattr(BedSimulation, "step", interrupted_step)
+    cfg, bed = coarse
+    r = run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False, keep_on_interrupt=True)
+    assert len(r.series["time_s"]) == 20 and "interrupted" in r.summary["failure"]
+    assert r.series["time_s"][-1] == pytest.approx(20 * r.info["coupling_interval_s"])
+    calls.clear()
+    with pytest.raises(KeyboardInterrupt):  # a campaign must not take an interrupted run for a finished one
+        run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False)

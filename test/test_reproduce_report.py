@@ -65,19 +65,25 @@ def test_a_saved_run_analysed_again_gives_its_summarys_steady_figures(tmp_path):
 def test_the_width_check_reports_each_width_against_the_widest_paired_over_beds(tmp_path):
     """A folder of width-check runs only (``reproduce width --seeds``): the report gives each
     width's mean and its difference from the widest bed's, paired over the beds (seeds), and
-    the verdict against 2 %: walls that slow every bed by 10 % differ, 0.5 % is within."""
+    the verdict against 2 %: walls that slow every bed by 10 % differ, 0.5 % is within; then the
+    median of the paired differences (four beds: too few for its 95 % interval) and the runs that
+    tipped past 15 deg (one run on the narrowest bed)."""
     for seed, bed in enumerate((0.055, 0.061, 0.066, 0.058)):
         for width, v in ((0.13, 0.90 * bed), (0.16, 0.995 * bed), (0.20, bed)):
             d = tmp_path / "width" / f"P6_60rpm_earth_w{1e3 * width:.0f}mm_s{seed}"
             d.mkdir(parents=True)
-            s = _summary(60.0, 9.81, v + 1e-5 * seed, 0.3)
+            s = _summary(60.0, 9.81, v + 1e-5 * seed, 0.3) | {"max_tilt_rad": 0.4 if (width, seed) == (0.13, 2) else 0.1}
             (d / "run.json").write_text(json.dumps({"summary": s, "config": {"bed": {"width_m": width, "seed": 777 + seed}}}))
     md = report(tmp_path)
     assert "## Runs" not in md  # no sweep in this folder
-    rows = {line.split("|")[1].strip(): line for line in md.splitlines() if line.startswith("| 1") or line.startswith("| 2")}
+    lines = [line for line in md.splitlines() if line.startswith("| 1") or line.startswith("| 2")]
+    rows = {line.split("|")[1].strip(): line for line in lines[:3]}  # the check's own table
+    robust = {line.split("|")[1].strip(): line for line in lines[3:]}
     assert "reference" in rows["200"]
     assert "-10.0% (paired, 4 beds, r = 1.00)" in rows["130"] and rows["130"].rstrip("| ").endswith("differs")
     assert "-0.5% (paired, 4 beds, r = 1.00)" in rows["160"] and "within" in rows["160"]
+    assert "| 130 | -9.9% | too few beds | 1 of 4 | 1 |" in robust["130"]  # the median bed, not the mean
+    assert "| 200 | reference | | 0 of 4 | |" in robust["200"]
     assert (tmp_path / "checks.png").stat().st_size > 10_000
 
 
@@ -99,8 +105,9 @@ def test_the_coupling_check_reports_the_difference_at_equal_end_pitch(tmp_path):
             s = _summary(60.0, 9.81, v, 0.3) | {"pitch_angle_end_rad": pitch}
             (d / "run.json").write_text(json.dumps({"summary": s, "config": {"bed": {}, "run": {"coupling_steps": steps}}}))
     md = report(tmp_path)
-    plain, adjusted = [line for line in md.splitlines() if line.startswith("| 5 |")]
+    plain, robust, adjusted = [line for line in md.splitlines() if line.startswith("| 5 |")]
     assert plain.rstrip("| ").split("|")[-1].strip().startswith("unresolved")
+    assert "| 0 of 8 | 1 |" in robust  # eight beds: a median interval of [x_(1), x_(8)] (99 %)
     assert "| 5 | 8 | -0.7" in adjusted and "| +0.3% (residual sd" in adjusted and "| within |" in adjusted
     assert (tmp_path / "checks_end_pitch.png").stat().st_size > 10_000
 

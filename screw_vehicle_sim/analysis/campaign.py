@@ -101,6 +101,46 @@ def _verdict(lo: float, hi: float, tolerance: float) -> str:
             else "differs" if lo > tolerance or hi < -tolerance else "unresolved")
 
 
+def median_interval(values, confidence: float = 0.95) -> tuple[float, float, float]:
+    """(median, lo, hi): the sample median and its distribution-free ``confidence`` interval from
+    order statistics, [x_(k), x_(n+1-k)] with k the largest for which P(B < k) <= (1 - confidence)
+    / 2, B ~ Binomial(n, 1/2) (the sign test's interval: it holds whatever the distribution, so
+    one run far from the rest moves it by one rank, not by its distance). The interval covers at
+    least ``confidence``; with too few values for that (n < 6 at 95 %) it is (nan, nan)."""
+    from scipy import stats
+
+    x = np.sort(np.asarray([v for v in values if v is not None and math.isfinite(v)], float))
+    n = x.size
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    k = int(stats.binom.ppf((1 - confidence) / 2, n, 0.5))  # smallest k with P(B <= k) >= alpha/2
+    if stats.binom.cdf(k, n, 0.5) > (1 - confidence) / 2:
+        k -= 1  # now P(B <= k) <= alpha / 2: the interval is x_(k+1) .. x_(n-k) (one-based)
+    median = float(np.median(x))
+    if k < 0:
+        return median, math.nan, math.nan
+    return median, float(x[k]), float(x[n - 1 - k])
+
+
+def count_effects(flags: dict[float, dict[int, bool]], reference: float) -> list[dict]:
+    """How often an event (a run tipping past some tilt, say) happens at each level against the
+    reference level: per level the count and the runs, and for a non-reference level the
+    two-sided p-value of Fisher's exact test on the 2 x 2 table (level/reference x event/not):
+    the chance of a split at least this uneven if the level did not change the event's rate."""
+    from scipy import stats
+
+    ref = list(flags[reference].values())
+    out = []
+    for level in sorted(flags):
+        own = list(flags[level].values())
+        row = dict(level=level, events=int(sum(own)), runs=len(own), reference=level == reference)
+        if level != reference and own and ref:
+            table = [[sum(own), len(own) - sum(own)], [sum(ref), len(ref) - sum(ref)]]
+            row["p_value"] = float(stats.fisher_exact(table).pvalue)
+        out.append(row)
+    return out
+
+
 def level_effects(values: dict[float, dict[int, float]], reference: float, tolerance: float = 0.02,
                   confidence: float = 0.95) -> list[dict]:
     """How far one setting (bed width, coupling interval: a *level*) moves a figure that repeated
@@ -116,7 +156,11 @@ def level_effects(values: dict[float, dict[int, float]], reference: float, toler
       otherwise the two means (Welch's degrees of freedom);
     - ``within`` (the interval lies inside +-tolerance), ``differs`` (it lies wholly outside),
       else ``unresolved``, with ``beds_needed`` where the difference itself is inside: the
-      trials a level that would narrow the interval to the distance from it to the tolerance.
+      trials a level that would narrow the interval to the distance from it to the tolerance;
+    - paired, also the median of the beds' differences and its distribution-free interval
+      (``median_difference``; ``median_interval``, from the function of that name), which one
+      bed whose run went its own way (a craft rearing up on one bed only) cannot carry as it
+      carries the mean.
 
     Non-finite trials (no steady state) are left out and counted in ``missing``."""
     from scipy import stats
@@ -144,6 +188,8 @@ def level_effects(values: dict[float, dict[int, float]], reference: float, toler
             diff, se, dof = float(d.mean()), float(d.std(ddof=1) / math.sqrt(n)), n - 1
             if a.std() > 0 and b.std() > 0:
                 r_pairs = float(np.corrcoef(a, b)[0, 1])
+            median, m_lo, m_hi = median_interval(d, confidence)
+            row.update(median_difference=median, median_interval=(m_lo, m_hi))
         elif len(own) > 1 and len(ref) > 1:
             n = min(len(own), len(ref))
             diff, se = (mean - ref_mean) / ref_mean, math.hypot(sem, ref_sem) / abs(ref_mean)
