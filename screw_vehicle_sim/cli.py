@@ -6,7 +6,9 @@ import logging
 import sys
 from pathlib import Path
 
-from .errors import ScrewSimError
+from .errors import ConfigError, ScrewSimError
+
+RUN_CHECKPOINT = "checkpoint.pkl"  # in a run's --out folder, while it runs with --checkpoint-every
 
 
 def _prepare_bed(args) -> int:
@@ -40,20 +42,41 @@ def _prepare_bed(args) -> int:
 
 
 def _run(args) -> int:
-    from .runs import format_summary, load_run_config, parse_gravity, run
+    from .runs import format_summary, load_run_config, parse_gravity, resume_run, run
 
-    cfg = load_run_config(args.config)
     over = {k: v for k, v in (("screw", args.screw), ("rpm", args.rpm), ("duration_s", args.duration),
                               ("gravity", parse_gravity(args.gravity) if args.gravity else None)) if v is not None}
-    if over:
-        cfg = cfg.with_overrides(**over)
-    if args.cache_dir:
-        cfg = cfg.model_copy(update={"cache_dir": args.cache_dir})
-    result = run(cfg, keep_on_interrupt=True)  # Ctrl-C saves the series so far (exit 3)
-    out = result.save(args.out)
+    every = {}
+    if args.checkpoint_every is not None:
+        if not args.checkpoint_every >= 0.0:  # NaN too
+            raise ConfigError(f"--checkpoint-every: seconds of wall time >= 0 (got {args.checkpoint_every})")
+        every = dict(checkpoint_every_s=args.checkpoint_every)
+    if args.resume:
+        if over or args.config or args.cache_dir or args.out:
+            raise ConfigError("--resume: the run goes on with the configuration and folder it began with; "
+                              "give no --config, --screw, --rpm, --gravity, --duration, --cache-dir or --out")
+        out = Path(args.resume)
+        checkpoint = out / RUN_CHECKPOINT
+        if not checkpoint.is_file():
+            raise ConfigError(f"--resume: no run checkpoint {checkpoint} (a run writes one with --checkpoint-every)")
+        result = resume_run(checkpoint, keep_on_interrupt=True, **every)
+    else:
+        cfg = load_run_config(args.config or "run_coarse")
+        if over:
+            cfg = cfg.with_overrides(**over)
+        if args.cache_dir:
+            cfg = cfg.model_copy(update={"cache_dir": args.cache_dir})
+        out = Path(args.out or "run_out")
+        checkpoint = out / RUN_CHECKPOINT if args.checkpoint_every is not None else None
+        result = run(cfg, keep_on_interrupt=True, checkpoint=checkpoint, **every)  # Ctrl-C saves the series so far
+    result.save(out)
     print(format_summary(result.summary))
     print(f"saved: {out}/run.npz, run.json, run.png")
-    return 3 if result.summary["failure"] else 0  # stopped early: what was recorded is saved
+    if result.summary["failure"]:
+        return 3  # stopped early: what was recorded is saved (and the checkpoint kept, to resume)
+    if checkpoint is not None:
+        checkpoint.unlink(missing_ok=True)  # the run is done: its results are saved
+    return 0
 
 
 def _model(args) -> int:
@@ -169,13 +192,18 @@ def main(argv=None) -> int:
                    help="with --vtk, also write the settling every S seconds of simulated time")
     b.set_defaults(func=_prepare_bed)
     r = sub.add_parser("run", help="one craft run (the paper's protocol) and its steady velocity, slip, power")
-    r.add_argument("--config", default="run_coarse", help="run config: a name in config/ or a path (default: run_coarse)")
+    r.add_argument("--config", help="run config: a name in config/ or a path (default: run_coarse)")
     r.add_argument("--screw", choices=["P4", "P6", "P8"], help="screw design (default: the config's)")
     r.add_argument("--rpm", type=float, help="screw speed set-point [rpm], forward positive")
     r.add_argument("--gravity", help="earth, moon, ceres or a magnitude [m/s^2]")
     r.add_argument("--duration", type=float, help="simulated time [s]")
     r.add_argument("--cache-dir", help="where settled beds are kept")
-    r.add_argument("--out", default="run_out", help="folder for run.npz, run.json, run.png (default: run_out)")
+    r.add_argument("--out", help="folder for run.npz, run.json, run.png (default: run_out)")
+    r.add_argument("--checkpoint-every", type=float, metavar="S",
+                   help=f"write the run's whole state to OUT/{RUN_CHECKPOINT} every S seconds of wall time "
+                        "(removed when the run ends), so that --resume continues it after a kill")
+    r.add_argument("--resume", metavar="DIR",
+                   help=f"continue the run whose checkpoint is DIR/{RUN_CHECKPOINT}, with its own configuration")
     r.set_defaults(func=_run)
     d = sub.add_parser("demo", help="the whole chain: sim_node runs a scripted rpm profile and records MCAP, "
                                     "the lab's analysis reads it (velocity, slip, plots)")

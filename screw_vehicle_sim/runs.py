@@ -16,9 +16,12 @@
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import logging
 import math
+import os
+import pickle
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -37,7 +40,7 @@ from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, materials_from_file
 from .drive.chain import check_rpm
-from .errors import ConfigError, TimestepError
+from .errors import ConfigError, StateFileError, TimestepError
 from .terrain.rft import RftParams
 
 log = logging.getLogger(__name__)
@@ -272,33 +275,115 @@ def yaw_rad(q) -> np.ndarray:
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+RUN_CHECKPOINT_FORMAT = 1
+
+
+@functools.lru_cache(maxsize=1)
+def source_digest() -> str:
+    """SHA-256 of the package's Python sources: a resumed run must run the code that began it
+    (the same trajectory bit for bit), whatever the git revision says of uncommitted changes."""
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+@dataclass
+class _RunProgress:
+    """What the protocol loop carries from one interval to the next; a run checkpoint is this,
+    pickled (the whole simulation: DEM or RFT terrain, craft, drive chains, moving window)."""
+
+    config: RunConfig
+    sim: object  # craft_sim.CoupledSimulation
+    rec: _Recorder
+    revision: str
+    intervals_done: int = 0
+    next_command_s: float = 0.0
+    wall_before_s: float = 0.0  # wall time the processes before this one spent on the run
+    resumes: int = 0
+
+
+def save_run_checkpoint(progress: _RunProgress, path) -> Path:
+    """Pickle ``progress`` to ``path``, atomically (a checkpoint cut short by a kill leaves the
+    previous one in place)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        pickle.dump(dict(format=RUN_CHECKPOINT_FORMAT, source_digest=source_digest(), progress=progress), f,
+                    protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, path)
+    return path
+
+
+def load_run_checkpoint(path) -> _RunProgress:
+    """The run ``save_run_checkpoint`` wrote (a pickle: load only checkpoints you wrote). The
+    package's sources must be those that wrote it, or the run would not continue the same."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            doc = pickle.load(f)
+    except Exception as exc:  # truncated, not a pickle, or of classes this code no longer has
+        raise StateFileError(f"{path}: cannot read run checkpoint ({type(exc).__name__}: {exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != RUN_CHECKPOINT_FORMAT:
+        raise StateFileError(f"{path}: not a run checkpoint of format {RUN_CHECKPOINT_FORMAT}")
+    if doc["source_digest"] != source_digest():
+        raise StateFileError(f"{path}: written by other code (git revision {doc['progress'].revision}); "
+                             "resume it with the sources that began it")
+    return doc["progress"]
+
+
 def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = None,
-        external_load: ExternalLoadOf | None = None, keep_on_interrupt: bool = False) -> RunResult:
+        external_load: ExternalLoadOf | None = None, keep_on_interrupt: bool = False,
+        checkpoint=None, checkpoint_every_s: float = 600.0) -> RunResult:
     """Run the protocol of the module doc. ``bed`` skips preparation (it must be at the run's
     gravity); ``external_load(model)``: any other load on the craft (``craft_sim.ExternalLoadOf``).
     ``keep_on_interrupt``: a KeyboardInterrupt (Ctrl-C, SIGINT) ends the run as a failure with the
     series recorded so far, as a diverging step does (for a long run by hand; a campaign leaves it
-    off, or it would take an interrupted run for a finished one)."""
+    off, or it would take an interrupted run for a finished one). ``checkpoint``: a path the run
+    writes its whole state to every ``checkpoint_every_s`` of wall time, so that ``resume_run``
+    continues it after a kill, bit for bit (a run with an external load cannot be pickled)."""
     rp = config.run
     check_rpm(config.craft.drive, rp.rpm)
+    if checkpoint is not None and external_load is not None:
+        raise ConfigError("checkpoint: a run with an external load cannot be checkpointed")
     revision = git_revision()  # now: a worker's first run would otherwise take it when it ends
-    g = rp.gravity_m_s2
     sim = terrain_simulation(config, bed=bed, progress=progress, external_load=external_load)
-    craft, model = sim.craft, sim.model
-    pitch = screw_preset(config.craft.screw).pitch_m
     n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
     log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s on terrain %s, "
-             "%d particles", config.craft.screw, rp.rpm, g, rp.duration_s, n_intervals,
+             "%d particles", config.craft.screw, rp.rpm, rp.gravity_m_s2, rp.duration_s, n_intervals,
              sim.interval_s, config.terrain, sim.n_particles)
-    rec = _Recorder()
-    wall0 = last_log = time.perf_counter()
-    next_command = rp.motor_start_s
+    state = _RunProgress(config, sim, _Recorder(), revision, next_command_s=rp.motor_start_s)
+    return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
+
+
+def resume_run(checkpoint, *, progress: bool = True, keep_on_interrupt: bool = False,
+               checkpoint_every_s: float = 600.0) -> RunResult:
+    """Continue the run whose checkpoint ``run(..., checkpoint=...)`` wrote, from its last
+    checkpointed interval, with the configuration it began with; it goes on checkpointing there."""
+    state = load_run_checkpoint(checkpoint)
+    state.resumes += 1
+    log.info("resuming %s at t = %.4g s (interval %d, %.0f s of wall time so far)", checkpoint,
+             state.sim.time_s, state.intervals_done, state.wall_before_s)
+    return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
+
+
+def _protocol(state: _RunProgress, progress: bool, keep_on_interrupt: bool, checkpoint,
+              checkpoint_every_s: float) -> RunResult:
+    """The protocol's loop (module doc, 3-4) from where ``state`` stands, and the summary."""
+    config, sim, rec = state.config, state.sim, state.rec
+    rp = config.run
+    craft, model = sim.craft, sim.model
+    n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
+    wall0 = time.perf_counter() - state.wall_before_s  # the wall clock continues the earlier processes'
+    last_log = last_save = time.perf_counter()
     x0 = sim.start_state.x
     failure = ""
-    for k in range(n_intervals):
-        if sim.time_s >= next_command - 1e-12:
+    for k in range(state.intervals_done, n_intervals):
+        if sim.time_s >= state.next_command_s - 1e-12:
             sim.command([rp.rpm, rp.rpm])
-            next_command += rp.command_period_s
+            state.next_command_s += rp.command_period_s
         try:
             sim.step()
             s = sim.sample()
@@ -315,9 +400,17 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
                 raise
             failure = (f"interrupted by the user (KeyboardInterrupt) at t = {sim.time_s:.4g} s" if interrupted
                        else str(err))
+            if interrupted and checkpoint is not None and Path(checkpoint).is_file():
+                failure += f"; its last checkpoint, {checkpoint}, resumes it"
             log.error("run stopped at t = %.4g s: %s; the series up to there are kept", sim.time_s, failure)
             break
+        state.intervals_done = k + 1
         now = time.perf_counter()
+        if checkpoint is not None and now - last_save >= checkpoint_every_s and k < n_intervals - 1:
+            state.wall_before_s = now - wall0
+            save_run_checkpoint(state, checkpoint)
+            log.info("checkpoint at t = %.4g s: %s", sim.time_s, checkpoint)
+            last_save = now = time.perf_counter()
         if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
             last_log = now
             log.info("t = %.3f / %.3g s | real-time factor %.3g | %d particles | x = %.1f mm, v = %.1f mm/s, "
@@ -327,10 +420,11 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
     series = rec.arrays()
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
-    return _summarise(config, series, pitch, model, g, wall_s,
-                      info=dict(failure=failure, coupling_interval_s=sim.interval_s, git_revision=revision,
-                                craft_mass_kg=model.inertia.mass_kg, parts=[p.name for p in model.parts],
-                                **sim.run_info()))
+    pitch = screw_preset(config.craft.screw).pitch_m
+    return _summarise(config, series, pitch, model, rp.gravity_m_s2, wall_s,
+                      info=dict(failure=failure, coupling_interval_s=sim.interval_s, git_revision=state.revision,
+                                resumes=state.resumes, craft_mass_kg=model.inertia.mass_kg,
+                                parts=[p.name for p in model.parts], **sim.run_info()))
 
 
 def steady_figures(series: dict, rpm: float, pitch_m: float, mass_kg: float, g: float,

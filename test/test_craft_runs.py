@@ -91,6 +91,23 @@ def test_paper_config_is_the_papers_grains_materials_and_step():
     assert (glass_abs.restitution, glass_abs.static_friction, glass_abs.rolling_friction) == (0.7, 0.174, 0.162)
 
 
+def test_every_shipped_run_configuration_loads_and_the_grain_size_series_differs_in_grain_size_only():
+    """Each config/run_*.yaml validates (a user runs them by name), and the coarse grain-size
+    series (8, 6, 4 mm) changes the grains and what follows from them (skin, window) only."""
+    from screw_vehicle_sim.config import config_dir
+
+    names = sorted(p.stem for p in config_dir().glob("run_*.yaml"))
+    assert {"run_coarse", "run_coarse_6mm", "run_coarse_4mm", "run_paper", "run_rft"} <= set(names)
+    configs = {name: load_run_config(name) for name in names}
+    assert all(c.run.duration_s > 0 for c in configs.values())
+    series = [configs[n] for n in ("run_coarse", "run_coarse_6mm", "run_coarse_4mm")]
+    assert [c.bed.particles.mean_diameter_m for c in series] == [0.008, 0.006, 0.004]
+    for c in series:
+        assert c.bed.dem.skin_m == pytest.approx(0.2 * c.bed.particles.mean_diameter_m)
+        assert (c.bed.length_m, c.bed.width_m, c.bed.depth_m, c.bed.seed) == (0.24, 0.20, 0.07, 12345)
+        assert (c.craft.screw, c.run.rpm, c.run.duration_s, c.run.gravity) == ("P6", 60, 2.5, "earth")
+
+
 def test_a_run_that_blows_up_part_way_hands_back_what_it_recorded(coarse, monkeypatch, tmp_path):
     from screw_vehicle_sim.craft_sim import BedSimulation
     from screw_vehicle_sim.errors import TimestepError
