@@ -37,3 +37,16 @@ def by_id(sim, field):
     out = np.empty_like(getattr(p, field))
     out[p.ids] = getattr(p, field)
     return out
+
+
+def interrupt_step_at(monkeypatch, cls, interval: int) -> None:
+    """Ctrl-C (a KeyboardInterrupt) during the ``interval``-th ``step`` of a craft simulation class."""
+    real_step, calls = cls.step, []
+
+    def step(self):
+        calls.append(1)
+        if len(calls) == interval:
+            raise KeyboardInterrupt
+        real_step(self)
+
+    monkeypatch.setattr(cls, "step", step)

@@ -7,7 +7,7 @@ from screw_vehicle_sim.dem.simulation import DemSimulation, box_planes
 from screw_vehicle_sim.dem.state_io import load_checkpoint, save_checkpoint
 from screw_vehicle_sim.errors import StateFileError
 
-from .helpers import params, spheres, table
+from .helpers import interrupt_step_at, params, spheres, table
 
 
 def _pile(n=200, seed=3):
@@ -55,19 +55,6 @@ def test_truncated_checkpoint_is_a_clear_error(tmp_path):
 
 # ----------------------------------------------------------------- a whole craft run, killed and resumed
 
-def _interrupt_at(monkeypatch, cls, interval):
-    """Ctrl-C during the ``interval``-th step of ``cls`` (a craft simulation class)."""
-    real_step, calls = cls.step, []
-
-    def step(self):
-        calls.append(1)
-        if len(calls) == interval:
-            raise KeyboardInterrupt
-        real_step(self)
-
-    monkeypatch.setattr(cls, step.__name__, step)
-
-
 def _same_run(a, b):
     assert a.series.keys() == b.series.keys()
     for key in a.series:
@@ -78,7 +65,7 @@ def _same_run(a, b):
 
 
 @pytest.mark.parametrize("terrain", ["rft", "dem"])
-def test_a_craft_run_killed_and_resumed_from_its_checkpoint_is_the_run_never_stopped(terrain, coarse, monkeypatch,
+def test_a_craft_run_killed_and_resumed_from_its_checkpoint_is_the_run_never_stopped(terrain, request, monkeypatch,
                                                                                     tmp_path):
     """A run checkpointing every interval is interrupted (Ctrl-C) part way; resumed from its
     checkpoint it ends with the series and steady figures of the run made in one go, to the last
@@ -90,12 +77,12 @@ def test_a_craft_run_killed_and_resumed_from_its_checkpoint_is_the_run_never_sto
     if terrain == "rft":
         cfg, bed, cls, stop = load_run_config("run_rft").with_overrides(duration_s=0.6), None, RftSimulation, 120
     else:
-        cfg, bed = coarse
+        cfg, bed = request.getfixturevalue("coarse")  # the session's coarse bed, settled once
         cfg, cls, stop = cfg.with_overrides(duration_s=0.004), BedSimulation, 16
     whole = run(cfg, bed=bed, progress=False)
     chk = tmp_path / "checkpoint.pkl"
     with monkeypatch.context() as m:
-        _interrupt_at(m, cls, stop)
+        interrupt_step_at(m, cls, stop)
         cut = run(cfg, bed=bed, progress=False, keep_on_interrupt=True, checkpoint=chk, checkpoint_every_s=0.0)
     assert len(cut.series["time_s"]) == stop - 1 and f"its last checkpoint, {chk}, resumes it" in cut.summary["failure"]
     resumed = resume_run(chk, progress=False)
@@ -107,10 +94,11 @@ def test_a_craft_run_killed_and_resumed_from_its_checkpoint_is_the_run_never_sto
 
 def test_a_run_checkpoint_of_other_code_or_cut_short_is_refused_by_name(monkeypatch, tmp_path):
     from screw_vehicle_sim import runs
+    from screw_vehicle_sim.craft_sim import RftSimulation
 
     chk = tmp_path / "checkpoint.pkl"
     with monkeypatch.context() as m:
-        _interrupt_at(m, runs.terrain_simulation.__globals__["RftSimulation"], 5)
+        interrupt_step_at(m, RftSimulation, 5)
         runs.run(runs.load_run_config("run_rft").with_overrides(duration_s=0.1), progress=False,
                  keep_on_interrupt=True, checkpoint=chk, checkpoint_every_s=0.0)
     data = chk.read_bytes()

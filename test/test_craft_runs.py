@@ -133,19 +133,15 @@ def test_a_run_that_blows_up_part_way_hands_back_what_it_recorded(coarse, monkey
 def test_ctrl_c_ends_a_run_by_hand_with_what_it_recorded_and_a_campaigns_run_with_nothing(coarse, monkeypatch):
     from screw_vehicle_sim.craft_sim import BedSimulation
 
-    real_step, calls = BedSimulation.step, []
+    from .helpers import interrupt_step_at
 
-    def interrupted_step(self):  # Ctrl-C during the 21st interval
-        calls.append(1)
-        if len(calls) == 21:
-            raise KeyboardInterrupt
-        real_step(self)
-
-    monkeypatch.setattr(BedSimulation, "step", interrupted_step)
     cfg, bed = coarse
-    r = run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False, keep_on_interrupt=True)
+    with monkeypatch.context() as m:
+        interrupt_step_at(m, BedSimulation, 21)
+        r = run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False, keep_on_interrupt=True)
     assert len(r.series["time_s"]) == 20 and "interrupted" in r.summary["failure"]
     assert r.series["time_s"][-1] == pytest.approx(20 * r.info["coupling_interval_s"])
-    calls.clear()
-    with pytest.raises(KeyboardInterrupt):  # a campaign must not take an interrupted run for a finished one
+    # a campaign leaves keep_on_interrupt off: it must not take an interrupted run for a finished one
+    with monkeypatch.context() as m, pytest.raises(KeyboardInterrupt):
+        interrupt_step_at(m, BedSimulation, 21)
         run(cfg.with_overrides(duration_s=0.05), bed=bed, progress=False)
