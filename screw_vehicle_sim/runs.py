@@ -350,10 +350,6 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
         raise ConfigError("checkpoint: a run with an external load cannot be checkpointed")
     revision = git_revision()  # now: a worker's first run would otherwise take it when it ends
     sim = terrain_simulation(config, bed=bed, progress=progress, external_load=external_load)
-    n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
-    log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s on terrain %s, "
-             "%d particles", config.craft.screw, rp.rpm, rp.gravity_m_s2, rp.duration_s, n_intervals,
-             sim.interval_s, config.terrain, sim.n_particles)
     state = _RunProgress(config, sim, _Recorder(), revision, next_command_s=rp.motor_start_s)
     return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
 
@@ -364,8 +360,6 @@ def resume_run(checkpoint, *, progress: bool = True, keep_on_interrupt: bool = F
     checkpointed interval, with the configuration it began with; it goes on checkpointing there."""
     state = load_run_checkpoint(checkpoint)
     state.resumes += 1
-    log.info("resuming %s at t = %.4g s (interval %d, %.0f s of wall time so far)", checkpoint,
-             state.sim.time_s, state.intervals_done, state.wall_before_s)
     return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
 
 
@@ -376,6 +370,13 @@ def _protocol(state: _RunProgress, progress: bool, keep_on_interrupt: bool, chec
     rp = config.run
     craft, model = sim.craft, sim.model
     n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
+    if state.intervals_done == 0:
+        log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s on terrain %s, "
+                 "%d particles", config.craft.screw, rp.rpm, rp.gravity_m_s2, rp.duration_s, n_intervals,
+                 sim.interval_s, config.terrain, sim.n_particles)
+    else:
+        log.info("resuming %s at t = %.4g s (interval %d of %d, %.0f s of wall time so far)", checkpoint,
+                 sim.time_s, state.intervals_done, n_intervals, state.wall_before_s)
     wall0 = time.perf_counter() - state.wall_before_s  # the wall clock continues the earlier processes'
     last_log = last_save = time.perf_counter()
     x0 = sim.start_state.x
