@@ -207,8 +207,6 @@ def test_the_median_paired_difference_stands_where_one_bed_carries_the_mean():
     its order-statistics interval ([x_(6), x_(16)] of 21, which covers 97.3 %) stay near +0.5 %.
     Drawn 2000 times without the outlier, the interval holds the true median at least 95 % of
     the time; with five beds there are too few for a 95 % interval."""
-    from scipy import stats
-
     from screw_vehicle_sim.analysis.campaign import level_effects, median_interval
 
     rng = np.random.default_rng(11)
@@ -222,7 +220,10 @@ def test_the_median_paired_difference_stands_where_one_bed_carries_the_mean():
     assert abs(e["median_difference"] - 0.005) < 0.01
     m, lo, hi = median_interval(d[1:])  # the 21 others
     assert (lo, hi) == (d[1:][5], d[1:][15])
-    assert 1 - 2 * stats.binom.cdf(5, 21, 0.5) == pytest.approx(0.973, abs=1e-3)
+    # the narrowest such interval: asked for 97 % it stays [x_(6), x_(16)] (it covers 97.3 %);
+    # asked for 97.5 % it widens to [x_(5), x_(17)] (99.3 %)
+    assert median_interval(d[1:], 0.97)[1:] == (d[1:][5], d[1:][15])
+    assert median_interval(d[1:], 0.975)[1:] == (d[1:][4], d[1:][16])
     hits = 0
     for _ in range(2000):
         _, lo, hi = median_interval(rng.normal(0.005, 0.02, 21))
