@@ -55,6 +55,7 @@ from pydantic import Field
 from .config import Params, deep_merge, load
 from .dem.params import GRAVITY_PRESETS_M_S2
 from .errors import ConfigError, ResultsInUseError
+from .files import atomic_path
 
 log = logging.getLogger(__name__)
 
@@ -290,10 +291,8 @@ def _execute(run: RunSpec, root: Path) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
         record |= {"status": "failed", "error": f"{type(err).__name__}: {err}",
                    "traceback": traceback.format_exc(), "wall_s": time.perf_counter() - t0}
-        (root / "failed").mkdir(parents=True, exist_ok=True)
-        tmp_err = root / "failed" / f".{run.key}.{uuid.uuid4().hex[:8]}.tmp"
-        tmp_err.write_text(json.dumps(record, indent=1))
-        os.replace(tmp_err, root / "failed" / f"{run.key}.json")
+        with atomic_path(root / "failed" / f"{run.key}.json") as tmp_err:
+            tmp_err.write_text(json.dumps(record, indent=1))
         return record
 
 
@@ -310,12 +309,10 @@ def clear_partial(root: Path) -> int:
 
 
 def _write_manifest(spec: CampaignSpec, runs: list[RunSpec], root: Path) -> None:
-    root.mkdir(parents=True, exist_ok=True)
     manifest = {"campaign": spec.model_dump(mode="json"),
                 "runs": [{"key": r.key, "levels": r.levels, "seed": r.seed, "duration_s": r.duration_s} for r in runs]}
-    tmp = root / f".campaign.{os.getpid()}.tmp"
-    tmp.write_text(json.dumps(manifest, indent=1))
-    os.replace(tmp, root / "campaign.json")
+    with atomic_path(root / "campaign.json") as tmp:
+        tmp.write_text(json.dumps(manifest, indent=1))
 
 
 @contextlib.contextmanager

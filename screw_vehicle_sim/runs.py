@@ -20,7 +20,6 @@ import hashlib
 import json
 import logging
 import math
-import os
 import pickle
 import subprocess
 import time
@@ -41,6 +40,7 @@ from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, materials_from_file
 from .drive.chain import check_rpm
 from .errors import ConfigError, StateFileError, TimestepError
+from .files import atomic_path
 from .terrain.rft import RftParams
 
 log = logging.getLogger(__name__)
@@ -308,12 +308,9 @@ def save_run_checkpoint(progress: _RunProgress, path) -> Path:
     """Pickle ``progress`` to ``path``, atomically (a checkpoint cut short by a kill leaves the
     previous one in place)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
         pickle.dump(dict(format=RUN_CHECKPOINT_FORMAT, source_digest=source_digest(), progress=progress), f,
                     protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
     return path
 
 

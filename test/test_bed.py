@@ -88,3 +88,55 @@ def test_cli_reports_a_bad_config_by_field(tmp_path, capsys):
     bad.write_text("bed: {length_m: 0.03, width_m: -0.03, depth_m: 0.02}\n")
     assert main(["-q", "prepare-bed", "--config", str(bad)]) == 2
     assert "bed.width_m: Input should be greater than 0" in capsys.readouterr().err
+
+
+def test_a_settle_stopped_part_way_goes_on_from_its_checkpoint_to_the_same_bed(tmp_path, monkeypatch, caplog):
+    """A settle saves its state as it goes; stopped mid-quench (Ctrl-C) and asked for again, it
+    goes on from there and makes the bed the settle never stopped makes, grain for grain."""
+    from screw_vehicle_sim.dem.simulation import DemSimulation
+    from screw_vehicle_sim.dem.state_io import read_checkpoint
+
+    cfg = load(BedConfig, "bed_small")
+    bed = cfg.bed.model_copy(update={"length_m": 0.012, "width_m": 0.012, "n_particles": 300})
+    real_step, steps, quench_chunks = DemSimulation.step, [], []
+
+    def step(self, n=1):
+        if stop_in_quench and self.drag_rate > 0.0:
+            quench_chunks.append(n)
+            if len(quench_chunks) == 4:
+                raise KeyboardInterrupt
+        steps.append(n)
+        real_step(self, n)
+
+    monkeypatch.setattr(DemSimulation, "step", step)
+    stop_in_quench = False
+    whole = prepare_bed(bed, cfg.materials, cache_dir=tmp_path / "whole", progress=False)
+    steps_whole, steps[:] = sum(steps), []
+    stop_in_quench = True
+    with pytest.raises(KeyboardInterrupt):
+        prepare_bed(bed, cfg.materials, cache_dir=tmp_path / "cut", progress=False, checkpoint_every_s=0.0)
+    (settling,) = (tmp_path / "cut").glob("bed_*.settling.npz")
+    assert not list((tmp_path / "cut").glob("bed_*[0-9a-f].npz"))  # no bed yet
+    sim, extra = read_checkpoint(settling)
+    assert extra["settle_phase"] == "quench" and sim.drag_rate > 0.0
+
+    stop_in_quench, steps[:] = False, []
+    with caplog.at_level(logging.INFO, logger="screw_vehicle_sim"):
+        resumed = prepare_bed(bed, cfg.materials, cache_dir=tmp_path / "cut", progress=False)
+    assert sim.step_count > 0 and sum(steps) == steps_whole - sim.step_count  # went on, not again
+    assert any("resuming the settle" in r.getMessage() for r in caplog.records)
+    assert resumed.particles.n_bodies == 300
+    assert np.array_equal(resumed.particles.x, whole.particles.x)
+    assert np.array_equal(resumed.particles.q, whole.particles.q)
+    assert resumed.stats == whole.stats
+    assert not settling.exists()  # the bed is made: its settle's checkpoint goes
+
+    # a checkpoint cut short is said and the settle starts afresh (to the same bed)
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / settling.name).write_bytes(b"PK\x03\x04 truncated")
+    with caplog.at_level(logging.WARNING, logger="screw_vehicle_sim"):
+        again = prepare_bed(bed, cfg.materials, cache_dir=broken, progress=False)
+    assert any("settling from the start" in r.getMessage() for r in caplog.records)
+    assert sum(steps) == 2 * steps_whole - sim.step_count  # the whole settle once more
+    assert np.array_equal(again.particles.x, whole.particles.x)

@@ -7,7 +7,9 @@ alike): random sequential addition of non-overlapping particles into a loose col
    energy per particle falls below that of ``settle_speed_m_s``,
 3. relax: ``relax_steps`` with the real restitution and no drag.
 The settled bed is saved (``.npz``) under a name that hashes everything that shapes it, so
-later runs load it instead of settling again.
+later runs load it instead of settling again. A settle checkpoints itself as it goes (the
+paper's 2.6e5 grains settle for hours): stopped short, it goes on from its last checkpoint the
+next time the bed is asked for, to the bed it would have made (``settle``).
 """
 from __future__ import annotations
 
@@ -28,10 +30,12 @@ from scipy.spatial import cKDTree
 
 from ..config import Params
 from ..errors import ConfigError, StateFileError
+from ..files import atomic_path
 from .params import DemParams, MaterialsParams, MaterialTable, material_table, materials_from_file
 from .particles import (PARTICLE_FIELDS, ClumpTemplate, Particles, make_particles, random_quaternions,
                         sample_diameters, sphere_template, two_sphere_clump)
 from .simulation import DemSimulation, box_planes
+from .state_io import read_checkpoint, save_checkpoint
 
 log = logging.getLogger(__name__)
 BED_FORMAT = 1
@@ -202,41 +206,84 @@ def _with_restitution(table: MaterialTable, e: float) -> MaterialTable:
     return replace(table, beta=beta)
 
 
+SETTLE_PHASES = ("pour", "quench", "relax")
+
+
 def settle(particles: Particles, bed: BedParams, table: MaterialTable, progress: bool = True,
-           observers=()) -> DemSimulation:
+           observers=(), checkpoint: str | os.PathLike | None = None,
+           checkpoint_every_s: float = 600.0) -> DemSimulation:
     """Pour, quench and relax (module docstring); returns the simulation at rest.
 
-    ``observers`` (e.g. ``vtk.VtkOutput``) are called as in ``DemSimulation.run``."""
-    wall = table.index(bed.wall_material)
-    lo = np.zeros(3)
-    hi = np.array([bed.length_m, bed.width_m, np.inf])
-    planes = box_planes(lo, hi, wall)
+    ``observers`` (e.g. ``vtk.VtkOutput``) are called as in ``DemSimulation.run``.
+    ``checkpoint``: a file to save the settling's state to every ``checkpoint_every_s`` of wall
+    time (between chunks of steps), and, if it holds one already, to go on from: a resumed
+    settle is the settle never stopped, step for step (the paper's bed settles for hours)."""
     s = bed.settle
-    sim = DemSimulation(particles, _with_restitution(table, s.pour_restitution), bed.dem, planes=planes)
-    m_mean = float(particles.mass.mean())
-    ke_stop = 0.5 * m_mean * s.settle_speed_m_s**2
-    g = float(np.linalg.norm(sim.gravity))
-    top = float(particles.x[:, 2].max())
-    t_fall = math.sqrt(2.0 * top / g) if g > 0 else 0.0
-    t0 = time.perf_counter()
-    sim.run(1.15 * t_fall, progress=progress, observers=observers)
-    sim.drag_rate = 1.0 / s.drag_time_s
-    chunk = 500
-    while sim.time_s < s.max_time_s:
-        sim.run(chunk * sim.dt, progress=False, observers=observers)
-        ke = sim.particles.kinetic_energy() / particles.n_bodies
-        if ke < ke_stop:
-            break
-        if progress and time.perf_counter() - t0 > 5.0:
-            t0 = time.perf_counter()
-            log.info("settling: t = %.3f s, mean KE per particle %.3g J (stop below %.3g J), %d particles",
-                     sim.time_s, ke, ke_stop, particles.n_bodies)
+    resumed = _load_settle_checkpoint(checkpoint) if checkpoint is not None else None
+    if resumed is None:
+        lo = np.zeros(3)
+        hi = np.array([bed.length_m, bed.width_m, np.inf])
+        sim = DemSimulation(particles, _with_restitution(table, s.pour_restitution), bed.dem,
+                            planes=box_planes(lo, hi, table.index(bed.wall_material)))
+        g = float(np.linalg.norm(sim.gravity))
+        top = float(particles.x[:, 2].max())
+        t_fall = math.sqrt(2.0 * top / g) if g > 0 else 0.0
+        # free fall for 1.15 x the fall time of the highest grain, as a step count so that a
+        # resumed pour ends on the same step
+        phase, phase_end_step = "pour", int(round(1.15 * t_fall / sim.dt))
     else:
-        log.warning("settling stopped at max_time_s = %.3g s before KE fell below the threshold", s.max_time_s)
-    sim.drag_rate = 0.0
-    sim.table = table
-    sim.run(s.relax_steps * sim.dt, progress=False, observers=observers)
-    return sim
+        sim, phase, phase_end_step = resumed
+        log.info("resuming the settle from %s: %s, t = %.4f s, %d particles", checkpoint, phase, sim.time_s,
+                 sim.particles.n_bodies)
+    ke_stop = 0.5 * float(sim.particles.mass.mean()) * s.settle_speed_m_s**2
+    last_saved = last_log = time.perf_counter()
+    chunk = 500  # the quench's steps between looks at the kinetic energy
+    while True:
+        if checkpoint is not None and time.perf_counter() - last_saved >= checkpoint_every_s:
+            save_checkpoint(sim, checkpoint, extra=dict(settle_phase=phase, phase_end_step=phase_end_step))
+            last_saved = time.perf_counter()
+        if phase == "pour":
+            left = phase_end_step - sim.step_count
+            if left > 0:
+                sim.run(min(left, 20 * chunk) * sim.dt, progress=progress, observers=observers)
+                continue
+            phase, sim.drag_rate = "quench", 1.0 / s.drag_time_s
+        elif phase == "quench":
+            if sim.time_s >= s.max_time_s:
+                log.warning("settling stopped at max_time_s = %.3g s before KE fell below the threshold", s.max_time_s)
+            else:
+                sim.run(chunk * sim.dt, progress=False, observers=observers)
+                ke = sim.particles.kinetic_energy() / sim.particles.n_bodies
+                if ke >= ke_stop:
+                    if progress and time.perf_counter() - last_log > 5.0:
+                        last_log = time.perf_counter()
+                        log.info("settling: t = %.3f s, mean KE per particle %.3g J (stop below %.3g J), "
+                                 "%d particles", sim.time_s, ke, ke_stop, sim.particles.n_bodies)
+                    continue
+            phase, phase_end_step = "relax", sim.step_count + s.relax_steps
+            sim.drag_rate = 0.0
+            sim.table = table
+        else:
+            left = phase_end_step - sim.step_count
+            if left <= 0:
+                return sim
+            sim.run(min(left, 20 * chunk) * sim.dt, progress=False, observers=observers)
+
+
+def _load_settle_checkpoint(path):
+    """(simulation, phase, phase_end_step) of a settle's checkpoint at ``path``; None if there is
+    none, or it cannot be read (said, and the settle starts afresh)."""
+    if not Path(path).is_file():
+        return None
+    try:
+        sim, extra = read_checkpoint(path)
+    except StateFileError as exc:
+        log.warning("%s; settling from the start", exc)
+        return None
+    if extra.get("settle_phase") not in SETTLE_PHASES:
+        log.warning("%s: not a settle's checkpoint (no settle phase); settling from the start", path)
+        return None
+    return sim, extra["settle_phase"], int(extra["phase_end_step"])
 
 
 def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
@@ -305,13 +352,11 @@ def default_cache_dir() -> Path:
 
 def save_bed(bed: SettledBed, path: Path, key: str) -> Path:
     p = bed.particles
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")  # campaign workers may settle the same bed at once
-    np.savez_compressed(
-        tmp, format=BED_FORMAT, key=key, params=bed.params.model_dump_json(),
-        stats=json.dumps(bed.stats.as_dict()), box_lo=bed.box_lo, box_hi=bed.box_hi,
-        **{f"p_{name}": getattr(p, name) for name in PARTICLE_FIELDS})
-    os.replace(tmp, path)
+    with atomic_path(path, ".npz") as tmp:  # campaign workers may settle the same bed at once
+        np.savez_compressed(
+            tmp, format=BED_FORMAT, key=key, params=bed.params.model_dump_json(),
+            stats=json.dumps(bed.stats.as_dict()), box_lo=bed.box_lo, box_hi=bed.box_hi,
+            **{f"p_{name}": getattr(p, name) for name in PARTICLE_FIELDS})
     return path
 
 
@@ -332,13 +377,20 @@ def load_bed(path) -> SettledBed:
 
 
 def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.PathLike | None = None,
-                progress: bool = True, force: bool = False, observers=()) -> SettledBed:
+                progress: bool = True, force: bool = False, observers=(),
+                checkpoint_every_s: float = 600.0) -> SettledBed:
     """The settled bed for ``bed``: loaded from the cache, or inserted, settled and saved.
 
-    ``observers`` see the settling (e.g. ``vtk.VtkOutput`` for a ParaView movie of it)."""
+    ``observers`` see the settling (e.g. ``vtk.VtkOutput`` for a ParaView movie of it). A
+    settle saves its state every ``checkpoint_every_s`` of wall time beside the bed it makes
+    (``bed_<key>.settling.npz``), and a settle stopped short (killed, Ctrl-C) goes on from there
+    when the bed is next asked for; ``force`` starts it afresh."""
     key = bed_key(bed, materials)
     cache = Path(cache_dir) if cache_dir else default_cache_dir()
     path = cache / f"bed_{key}.npz"
+    settling = cache / f"bed_{key}.settling.npz"
+    if force:
+        settling.unlink(missing_ok=True)
     if path.is_file() and not force:
         try:
             loaded = load_bed(path)
@@ -350,7 +402,8 @@ def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.
     particles = insert_particles(bed, table)
     log.info("settling %d particles (%d spheres) in a %.3g x %.3g m box", particles.n_bodies,
              particles.n_elements, bed.length_m, bed.width_m)
-    sim = settle(particles, bed, table, progress=progress, observers=observers)
+    sim = settle(particles, bed, table, progress=progress, observers=observers, checkpoint=settling,
+                 checkpoint_every_s=checkpoint_every_s)
     box_lo = np.zeros(3)
     box_hi = np.array([bed.length_m, bed.width_m, float((sim.ex[:, 2] + sim.particles.e_radius).max())])
     stats = bed_stats(sim, box_lo, box_hi)
@@ -360,6 +413,7 @@ def prepare_bed(bed: BedParams, materials: MaterialsParams, cache_dir: str | os.
     p.L[:] = 0.0
     settled = SettledBed(p, box_lo, box_hi, stats, bed)
     settled.path = save_bed(settled, path, key)
+    settling.unlink(missing_ok=True)
     log.info("settled bed: packing fraction %.4f, coordination number %.3f (%d interior particles), "
              "surface at %.4g m; saved %s", stats.packing_fraction, stats.coordination_number,
              stats.n_sampled, stats.surface_height_m, path)

@@ -9,13 +9,13 @@ references they were built at. Restoring it continues the same trajectory bit fo
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, fields
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import StateFileError
+from ..files import atomic_path
 from .mesh import MeshBody, MeshGeometry
 from .params import DemParams, MaterialTable
 from .particles import PARTICLE_FIELDS, Particles
@@ -30,8 +30,9 @@ SIM_SCALARS = ("time_s", "step_count", "n_rebuilds", "drag_rate", "dt", "_mesh_p
 MESH_POSE = ("position", "orientation", "velocity", "angular_velocity", "force", "torque")
 
 
-def save_checkpoint(sim: DemSimulation, path) -> Path:
-    """Write the full state to ``path`` (.npz), atomically."""
+def save_checkpoint(sim: DemSimulation, path, extra: dict | None = None) -> Path:
+    """Write the full state to ``path`` (.npz), atomically; ``extra``: what the caller's own
+    protocol needs to go on (JSON-able; ``read_checkpoint`` gives it back)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f"p_{k}": getattr(sim.particles, k) for k in PARTICLE_FIELDS}
@@ -48,15 +49,19 @@ def save_checkpoint(sim: DemSimulation, path) -> Path:
         meshes.append(dict(name=g.name, material=m.material, mass_kg=m.mass_kg, kinematic=m.kinematic))
     meta = dict(format=CHECKPOINT_FORMAT, params=sim.params.model_dump(mode="json"),
                 scalars={k: getattr(sim, k) for k in SIM_SCALARS}, names=list(sim.table.names),
-                planes=[asdict(p) for p in sim.planes], meshes=meshes)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, meta=json.dumps(meta), **arrays)
-    os.replace(tmp, path)
+                planes=[asdict(p) for p in sim.planes], meshes=meshes, extra=extra or {})
+    with atomic_path(path, ".npz") as tmp:
+        np.savez(tmp, meta=json.dumps(meta), **arrays)
     return path
 
 
 def load_checkpoint(path) -> DemSimulation:
     """A DemSimulation that continues exactly where ``save_checkpoint`` left it."""
+    return read_checkpoint(path)[0]
+
+
+def read_checkpoint(path) -> tuple[DemSimulation, dict]:
+    """``load_checkpoint``'s simulation and the ``extra`` saved with it."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -82,5 +87,5 @@ def load_checkpoint(path) -> DemSimulation:
     restore.update(meta["scalars"])
     restore["_mesh_ref_pos"] = np.array([r[0] for r in mesh_ref], float).reshape(-1, 3)
     restore["_mesh_ref_quat"] = np.array([r[1] for r in mesh_ref], float).reshape(-1, 4)
-    return DemSimulation(particles, table, DemParams.model_validate(meta["params"]), planes, meshes,
-                         _restore=restore)
+    sim = DemSimulation(particles, table, DemParams.model_validate(meta["params"]), planes, meshes, _restore=restore)
+    return sim, meta.get("extra", {})

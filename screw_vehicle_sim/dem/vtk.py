@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import base64
 import math
-import os
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from ..files import atomic_path
 from .integrate import quat_matrix
 
 VTK_VERTEX = 1
@@ -96,11 +96,9 @@ def _vtk_document(dataset: str, piece_attributes: str, body: str) -> str:
 
 
 def _write_atomically(path, text: str) -> None:
-    """Write via a temporary file and rename, so a reader (or a crash) never sees half a file."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="ascii", errors="xmlcharrefreplace")
-    os.replace(tmp, path)
+    """Write ``text`` so that a reader (ParaView on a running simulation) never sees half a file."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="ascii", errors="xmlcharrefreplace")
 
 
 # ---------------------------------------------------------------------------- file writers
