@@ -129,7 +129,8 @@ def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist(
     mesh = MeshBody(geometry, material=0, position=np.array([0.0, 0.0, -0.015]),
                     orientation=Rotation.from_euler("xyz", [0.2, 0.05, 0.1]).as_quat(scalar_first=True))
     mesh.velocity, mesh.angular_velocity = twist[:3], twist[3:]
-    terrain = RftTerrain(calibrated(), [mesh], (0.0, 0.0, -G))
+    # the numerical derivative needs the wrench in double precision
+    terrain = RftTerrain(calibrated(single_precision=False), [mesh], (0.0, 0.0, -G))
     wrench, damping = terrain.loads([mesh])
     assert terrain.n_submerged[0] > 1000 and np.linalg.norm(wrench[0, :3]) > 1.0
     numeric = np.empty((6, 6))
@@ -146,6 +147,32 @@ def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist(
     mesh.position = np.array([0.0, 0.0, 0.1])
     wrench, damping = terrain.loads([mesh])
     assert np.all(wrench == 0.0) and np.all(damping == 0.0) and terrain.n_submerged[0] == 0
+
+
+def test_the_wrench_in_single_precision_is_the_wrench_in_double():
+    """Between the damping matrix's refreshes the wrench is summed in single precision (twice the
+    triangles a vector instruction): on a P6 screw half buried, tilted, turning and drifting,
+    and on one just dipping into the grains, it is the double-precision wrench within 1e-6 of
+    its largest force and torque (some 1e-7 measured), the same triangles submerged."""
+    from scipy.spatial.transform import Rotation
+
+    from screw_vehicle_sim.craft.geometry import screw_mesh, screw_preset
+
+    geometry = screw_mesh(screw_preset("P6", segments_per_turn=32, flight_radial_segments=6, hub_segments=32))
+    for depth_m in (0.015, -0.02):  # axis 15 mm deep; 20 mm high, the flights' tips 5 mm in
+        mesh = MeshBody(geometry, material=0, position=np.array([0.25, -0.1, -depth_m]),
+                        orientation=Rotation.from_euler("xyz", [0.2, 0.05, 0.1]).as_quat(scalar_first=True),
+                        velocity=np.array([0.03, 0.004, -0.002]), angular_velocity=np.array([0.05, -0.1, 2 * math.pi]))
+        wrenches, submerged = [], []
+        for single in (True, False):
+            terrain = RftTerrain(calibrated(single_precision=single), [mesh], (0.0, 0.0, -G))
+            wrenches.append(terrain.loads([mesh], with_jacobian=False)[0][0])
+            submerged.append(terrain.n_submerged[0])
+        single, double = wrenches
+        assert submerged[0] == submerged[1] > 0 and np.abs(double[:3]).max() > 0.01
+        for part in (slice(0, 3), slice(3, 6)):
+            assert np.abs(single[part] - double[part]).max() < 1e-6 * np.abs(double[part]).max()
+        assert not np.array_equal(single, double)  # it was single precision
 
 
 def test_forces_scale_linearly_with_gravity_at_scaled_speed():

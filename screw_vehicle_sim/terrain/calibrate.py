@@ -127,9 +127,10 @@ def intrusion_tests(bed, table, plate_material: int, *, plate_side_m: float, spe
 
 
 def rft_prediction(params: RftParams, record: IntrusionRecord, gravity_m_s2: float) -> np.ndarray:
-    """The RFT force (n, 3) on the record's plate at each of its samples."""
+    """The RFT force (n, 3) on the record's plate at each of its samples, in double precision
+    (the fit differentiates it numerically in the coefficients)."""
     mesh = MeshBody(box_mesh(record.extents_m), 0)
-    terrain = RftTerrain(params, [mesh], (0.0, 0.0, -gravity_m_s2))
+    terrain = RftTerrain(params.model_copy(update={"single_precision": False}), [mesh], (0.0, 0.0, -gravity_m_s2))
     out = np.empty_like(record.force_n)
     for k, (x, v) in enumerate(zip(record.position_m, record.velocity_m_s)):
         mesh.position, mesh.velocity = x, v

@@ -55,7 +55,7 @@ from pydantic import Field
 
 from ..config import Params
 from ..craft.coupling import TerrainLoad
-from ..dem.integrate import quat_matrix
+from ..dem.integrate import quat_matrix, rotation_matrix
 
 # Li, Zhang & Goldman (2013) generic coefficients, normalised so alpha_z(0, pi/2) = 1
 # (their values sum to 1.0 there): alpha_z = A00 + A10 cos 2b + B11 sin(2b + g) + B01 sin g
@@ -85,6 +85,10 @@ class RftParams(Params):
     # the damping matrix only conditions the implicit step (a steady state does not depend on
     # it), so it is refreshed every few intervals: 3 of the 4 traction evaluations are its own
     jacobian_every: int = Field(default=4, ge=1, le=100)
+    # the wrench of the intervals in between (and of the Newton iterations) summed in single
+    # precision: twice as fast, within some 1e-7 of its largest component (docs/rft.md "Speed");
+    # False: double precision throughout (a wrench differentiated numerically)
+    single_precision: bool = True
     # Newton iterations on the implicit step where the linearisation cannot be trusted (a step
     # that changes some submerged face's velocity by more than the regularisation speed and by
     # more than ``newton_trigger`` of the mesh's largest face speed: a craft coming to rest,
@@ -103,59 +107,58 @@ class RftParams(Params):
 
 
 @njit(cache=True, inline="always", fastmath=True)
-def generic_alpha_cs(c2b, s2b, cg, sg):
+def generic_alpha_cs(c2b, s2b, cg, sg, real=np.float64):
     """``generic_alpha`` from cos 2 beta, sin 2 beta, cos gamma, sin gamma (no trigonometry:
-    the kernels have them as ratios of vector components)."""
-    az = A00 + A10 * c2b + B11 * (s2b * cg + c2b * sg) + B01 * sg + BM11 * (sg * c2b - cg * s2b)
-    ax = C11 * (c2b * cg - s2b * sg) + C01 * cg + CM11 * (cg * c2b + sg * s2b) + D10 * s2b
+    the kernels have them as ratios of vector components), in the float type ``real``."""
+    az = (real(A00) + real(A10) * c2b + real(B11) * (s2b * cg + c2b * sg) + real(B01) * sg
+          + real(BM11) * (sg * c2b - cg * s2b))
+    ax = real(C11) * (c2b * cg - s2b * sg) + real(C01) * cg + real(CM11) * (cg * c2b + sg * s2b) + real(D10) * s2b
     return ax, az
-
-
-@njit(cache=True)
-def generic_alpha(beta, gamma):
-    """Li et al.'s generic (alpha_x, alpha_z) for plate attitude ``beta`` and intrusion angle
-    ``gamma`` (both in [-pi/2, pi/2]; gamma > 0 moving down), normalised to alpha_z(0, pi/2) = 1.
-    Positive alpha_x resists the horizontal motion; positive alpha_z pushes up."""
-    return generic_alpha_cs(math.cos(2.0 * beta), math.sin(2.0 * beta), math.cos(gamma), math.sin(gamma))
 
 
 # The traction kernels below are branch-free (masks and clamps instead of ifs) and run under
 # numpy's error model (no ZeroDivisionError checks, which are early exits): LLVM then vectorises
 # the loop over triangles, some 2.5 x faster than the same law written with branches (the
-# per-triangle law is the whole cost of the terrain).
+# per-triangle law is the whole cost of the terrain). They compute in the float type ``real``
+# they are given (every constant is made of it): ``np.float32`` puts twice the triangles in a
+# vector instruction (``mesh_wrenches``).
 @njit(cache=True, inline="always", fastmath=True, error_model="numpy")
 def element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
-                     inertial_rho):
+                     inertial_rho, real=np.float64):
     """Force [N] on one triangle (depth d, zero unless d > 0; unit normal n, area a, velocity v)
     (module doc)."""
-    submerged = 1.0 if d > 0.0 else 0.0
-    lithostatic = rho_g * max(d, 0.0)
+    zero, one = real(0.0), real(1.0)
+    tiny = real(1e-300) if real(1e-300) > zero else real(1e-30)  # guards divisions by zero
+    flat, still = real(1e-9), real(1e-15)  # below these a normal is vertical, a face at rest
+    submerged = one if d > zero else zero
+    lithostatic = rho_g * max(d, zero)
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     vn = nx * vx + ny * vy + nz * vz
     # leading-face ramp on cos = n . v_hat (zero on trailing faces and at rest)
-    lead = min(1.0, max(0.0, vn / (max(speed, 1e-300) * ramp)))
+    lead = min(one, max(zero, vn / (max(speed, tiny) * ramp)))
     # characteristic plane: vertical, through n; e_r its horizontal unit vector (a horizontal
     # face: the plane of the horizontal velocity, else x)
     nh = math.sqrt(nx * nx + ny * ny)
     vh = math.sqrt(vx * vx + vy * vy)
-    tilted = 1.0 if nh > 1e-9 else 0.0
-    moving = 1.0 if vh > 1e-15 else 0.0
-    rx = tilted * nx / max(nh, 1e-9) + (1.0 - tilted) * (moving * vx / max(vh, 1e-15) + 1.0 - moving)
-    ry = tilted * ny / max(nh, 1e-9) + (1.0 - tilted) * moving * vy / max(vh, 1e-15)
+    tilted = one if nh > flat else zero
+    moving = one if vh > still else zero
+    rx = tilted * nx / max(nh, flat) + (one - tilted) * (moving * vx / max(vh, still) + one - moving)
+    ry = tilted * ny / max(nh, flat) + (one - tilted) * moving * vy / max(vh, still)
     vr = vx * rx + vy * ry  # in-plane velocity (vr, vz)
     vp = math.sqrt(vr * vr + vz * vz)
-    sgn = 1.0 if vr >= 0.0 else -1.0  # e_h = sgn e_r: the in-plane velocity's horizontal sense
+    sgn = one if vr >= zero else -one  # e_h = sgn e_r: the in-plane velocity's horizontal sense
     # the plate's attitude: tan beta = -n_h / n_z (the normal's in-plane components); intrusion
     # angle gamma = atan2(-v_z, |v_r|)
     n_h = sgn * (nx * rx + ny * ry)
-    nn = max(n_h * n_h + nz * nz, 1e-300)
-    inv_vp = 1.0 / max(vp, 1e-300)
-    ax, az = generic_alpha_cs((nz * nz - n_h * n_h) / nn, -2.0 * n_h * nz / nn, abs(vr) * inv_vp, -vz * inv_vp)
+    nn = max(n_h * n_h + nz * nz, tiny)
+    inv_vp = one / max(vp, tiny)
+    ax, az = generic_alpha_cs((nz * nz - n_h * n_h) / nn, real(-2.0) * n_h * nz / nn, abs(vr) * inv_vp,
+                              -vz * inv_vp, real)
     # xi rho g d a (|v_p| / |v|) min(1, |v| / v_reg) x the ramp
     w = xi * lithostatic * a * lead * vp / max(speed, v_reg)
     fh = -drag_factor * ax * w * sgn
     fx, fy, fz = fh * rx, fh * ry, az * w
-    sn = max(0.0, -(fx * nx + fy * ny + fz * nz)) / a  # compressive normal stress of the resistance [Pa]
+    sn = max(zero, -(fx * nx + fy * ny + fz * nz)) / a  # compressive normal stress of the resistance [Pa]
     # dynamic RFT's inertial term on leading faces (zero unless inertial_rho > 0)
     fi = inertial_rho * vn * vn * a * lead
     fx -= fi * nx
@@ -166,6 +169,14 @@ def element_traction(d, nx, ny, nz, a, vx, vy, vz, rho_g, xi, drag_factor, frict
     tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
     ff = friction * (sn + side_k * lithostatic) * a / max(math.sqrt(tx * tx + ty * ty + tz * tz), v_reg)
     return submerged * (fx - ff * tx), submerged * (fy - ff * ty), submerged * (fz - ff * tz)
+
+
+@njit(cache=True)
+def generic_alpha(beta, gamma):
+    """Li et al.'s generic (alpha_x, alpha_z) for plate attitude ``beta`` and intrusion angle
+    ``gamma`` (both in [-pi/2, pi/2]; gamma > 0 moving down), normalised to alpha_z(0, pi/2) = 1.
+    Positive alpha_x resists the horizontal motion; positive alpha_z pushes up."""
+    return generic_alpha_cs(math.cos(2.0 * beta), math.sin(2.0 * beta), math.cos(gamma), math.sin(gamma))
 
 
 @njit(cache=True, inline="always")
@@ -189,27 +200,49 @@ def _plus_wrench(w, fx, fy, fz, rx, ry, rz):
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
-def mesh_wrench(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
-                side_k, v_reg, ramp, inertial_rho):
-    """One rigid mesh: the wrench (6,) of its triangles' tractions about ``pos`` (force [N],
-    torque [N m]) and how many triangles are submerged. ``c_body``, ``n_body`` (3, m): centroids
-    and normals in the body frame (rows x, y, z: the loop reads them contiguously); the pose
-    ``R``, ``pos`` and the twist (``vel`` at ``pos``, ``omega``). ``rho_g`` = rho g [Pa/m];
-    ``inertial_rho`` = coefficient x rho [kg/m^3]."""
-    wrench = (0.0,) * 6
-    submerged = 0
-    R = _entries(R)
-    z0, v0, v1, v2, o0, o1, o2 = pos[2], vel[0], vel[1], vel[2], omega[0], omega[1], omega[2]
-    for i in range(c_body.shape[1]):
-        rx, ry, rz = _rotated(R, c_body[0, i], c_body[1, i], c_body[2, i])
-        nx, ny, nz = _rotated(R, n_body[0, i], n_body[1, i], n_body[2, i])
-        d = surface_z - (z0 + rz)
-        submerged += 1 if d > 0.0 else 0
-        fx, fy, fz = element_traction(d, nx, ny, nz, area[i], v0 + o1 * rz - o2 * ry, v1 + o2 * rx - o0 * rz,
-                                      v2 + o0 * ry - o1 * rx, rho_g, xi, drag_factor, friction, side_k, v_reg, ramp,
-                                      inertial_rho)
-        wrench = _plus_wrench(wrench, fx, fy, fz, rx, ry, rz)
-    return np.array(wrench), submerged
+def mesh_wrenches(c_body, n_body, area, rows, reach, pos, quat, twist, surface_z, rho_g, xi, drag_factor,
+                  friction, side_k, v_reg, ramp, inertial_rho, real, R_out, wrench_out, submerged_out):
+    """Every rigid mesh k of a terrain in one call: the wrench ``wrench_out[k]`` (6,) of its
+    triangles' tractions about ``pos[k]`` (force [N], torque [N m]), how many triangles are
+    submerged (``submerged_out[k]``) and its rotation matrix (``R_out[k]``, from the unit
+    quaternion ``quat[k]``). Mesh k's triangles are columns ``rows[k]:rows[k + 1]`` of the
+    body-frame centroids and normals ``c_body``, ``n_body`` (3, m; rows x, y, z, which the loop
+    reads contiguously) and areas ``area``, all of the float type ``real`` the law is computed
+    in (``RftParams.single_precision``); ``twist[k]`` = (velocity at ``pos[k]``, omega). A mesh
+    wholly above the grains (``pos[k, 2]`` - ``reach[k]`` >= ``surface_z``) is skipped.
+    ``rho_g`` = rho g [Pa/m]; ``inertial_rho`` = coefficient x rho [kg/m^3]. (One call for all
+    meshes: the Python around a call per mesh cost more than the law.)"""
+    zero, one = real(0.0), real(1.0)
+    # the law's constants in ``real`` (new names: numba gives a name one type)
+    c_rho_g, c_xi, c_drag, c_mu = real(rho_g), real(xi), real(drag_factor), real(friction)
+    c_side_k, c_v_reg, c_ramp, c_inertial = real(side_k), real(v_reg), real(ramp), real(inertial_rho)
+    for k in range(pos.shape[0]):
+        wrench_out[k, :] = 0.0
+        submerged_out[k] = 0
+        if pos[k, 2] - reach[k] >= surface_z:
+            continue
+        R_out[k] = rotation_matrix(quat[k])
+        Rk = R_out[k]
+        R = (real(Rk[0, 0]), real(Rk[0, 1]), real(Rk[0, 2]), real(Rk[1, 0]), real(Rk[1, 1]), real(Rk[1, 2]),
+             real(Rk[2, 0]), real(Rk[2, 1]), real(Rk[2, 2]))
+        z0, top = real(pos[k, 2]), real(surface_z)
+        v0, v1, v2 = real(twist[k, 0]), real(twist[k, 1]), real(twist[k, 2])
+        o0, o1, o2 = real(twist[k, 3]), real(twist[k, 4]), real(twist[k, 5])
+        wrench = (zero, zero, zero, zero, zero, zero)
+        # counted in ``real``, not in int64, whose wider lanes would halve a float32 loop's vectors
+        submerged = zero
+        for i in range(rows[k], rows[k + 1]):
+            rx, ry, rz = _rotated(R, c_body[0, i], c_body[1, i], c_body[2, i])
+            nx, ny, nz = _rotated(R, n_body[0, i], n_body[1, i], n_body[2, i])
+            d = top - (z0 + rz)
+            submerged += one if d > zero else zero
+            fx, fy, fz = element_traction(d, nx, ny, nz, area[i], v0 + o1 * rz - o2 * ry, v1 + o2 * rx - o0 * rz,
+                                          v2 + o0 * ry - o1 * rx, c_rho_g, c_xi, c_drag, c_mu, c_side_k, c_v_reg,
+                                          c_ramp, c_inertial, real)
+            wrench = _plus_wrench(wrench, fx, fy, fz, rx, ry, rz)
+        for a in range(6):
+            wrench_out[k, a] = wrench[a]
+        submerged_out[k] = int(submerged)
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -261,9 +294,11 @@ def _add9(acc, A, sign):
 @njit(cache=True, fastmath=True, error_model="numpy")
 def mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
                         side_k, v_reg, ramp, inertial_rho, scratch):
-    """``mesh_wrench`` and its Jacobian on the twist as a damping matrix D = -d wrench / d twist
-    (6, 6) = sum_i J_i^T (-K_i) J_i with J_i = [I, -[r_i]x] (K_i the triangle's d force / d
-    velocity; forward differences). ``scratch`` (16, m): the per-triangle terms."""
+    """One rigid mesh (its triangles' arrays, pose ``R``, ``pos`` and twist as ``mesh_wrenches``
+    takes them, in double precision): the wrench (6,) about ``pos``, its Jacobian on the twist
+    as a damping matrix D = -d wrench / d twist (6, 6) = sum_i J_i^T (-K_i) J_i with J_i = [I,
+    -[r_i]x] (K_i the triangle's d force / d velocity; forward differences) and how many
+    triangles are submerged. ``scratch`` (16, m): the per-triangle terms."""
     args = (c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction, side_k, v_reg,
             ramp, inertial_rho)
     _triangle_forces(*args, 0.0, 0.0, 0.0, scratch[:7])
@@ -422,12 +457,18 @@ class RftTerrain:
         # the kernels read each mesh's body-frame centroids and normals as rows x, y, z
         self._rows_xyz = [(np.ascontiguousarray(e.centroid_m.T), np.ascontiguousarray(e.normal.T), e.area_m2)
                           for e in self.elements]
-        # all meshes' centroids in one array (mesh k in columns rows[k]:rows[k + 1]) and the poses
-        # and twists of the last ``loads``, so ``linearisation_fails`` is one kernel call
+        # and all meshes' in one set of arrays (mesh k in columns rows[k]:rows[k + 1]), in double
+        # and in single precision, with the poses and twists of the last ``loads``: the wrench
+        # between the damping's refreshes and ``linearisation_fails`` are one kernel call each
         counts = [len(e.area_m2) for e in self.elements]
-        self._rows = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        # (unsigned: numba checks a signed index for wraparound on every read, which keeps LLVM
+        # from vectorising a loop from ``rows[k]``)
+        self._rows = np.concatenate([[0], np.cumsum(counts)]).astype(np.uint64)
         self._scratch = [np.empty((16, n)) for n in counts]
-        self._centroids_xyz = np.ascontiguousarray(np.concatenate([c for c, _, _ in self._rows_xyz], axis=1))
+        self._all_xyz = tuple(np.ascontiguousarray(np.concatenate([rows[j] for rows in self._rows_xyz], axis=-1))
+                              for j in range(3))
+        self._all_xyz32 = tuple(a.astype(np.float32) for a in self._all_xyz)
+        self._centroids_xyz = self._all_xyz[0]
         self._rotations = np.zeros((len(meshes), 3, 3))
         self._positions = np.zeros((len(meshes), 3))
         self._twists = np.zeros((len(meshes), 6))
@@ -453,25 +494,30 @@ class RftTerrain:
         (the coupling's Newton iteration)."""
         t0 = time.perf_counter()
         consts = self._constants()
-        wrench = np.zeros((len(meshes), 6))
-        for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, self._rows_xyz, self._scratch)):
-            if twists is None:
-                vel, omega = np.asarray(mesh.velocity, float), np.asarray(mesh.angular_velocity, float)
-            else:
-                vel, omega = np.ascontiguousarray(twists[k, :3]), np.ascontiguousarray(twists[k, 3:])
-            R, pos = quat_matrix(mesh.orientation), np.asarray(mesh.position, float)
-            self._rotations[k], self._positions[k], self._twists[k, :3], self._twists[k, 3:] = R, pos, vel, omega
-            if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
-                self.n_submerged[k] = 0  # (its row of ``wrench`` stays zero)
-                if with_jacobian:
+        n = len(meshes)
+        wrench = np.zeros((n, 6))
+        self._positions = np.array([m.position for m in meshes], float).reshape(n, 3)
+        if twists is None:
+            self._twists = np.array([np.concatenate([m.velocity, m.angular_velocity]) for m in meshes],
+                                    float).reshape(n, 6)
+        else:
+            self._twists = np.array(twists, float).reshape(n, 6)
+        if not with_jacobian:
+            real, arrays = ((np.float32, self._all_xyz32) if self.params.single_precision
+                            else (np.float64, self._all_xyz))
+            mesh_wrenches(*arrays, self._rows, self._reach_m, self._positions,
+                          np.array([m.orientation for m in meshes], float).reshape(n, 4), self._twists, *consts, real,
+                          self._rotations, wrench, self.n_submerged)
+        else:
+            for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, self._rows_xyz, self._scratch)):
+                pos = self._positions[k]
+                if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
+                    self.n_submerged[k] = 0  # (its row of ``wrench`` stays zero; ``linearisation_fails`` skips it)
                     self._damping[k] = 0.0
-                continue
-            if with_jacobian:
-                w, self._damping[k], sub = mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, *consts,
-                                                               scratch)
-            else:
-                w, sub = mesh_wrench(c_body, n_body, area, R, pos, vel, omega, *consts)
-            wrench[k], self.n_submerged[k] = w, sub
+                    continue
+                self._rotations[k] = R = quat_matrix(mesh.orientation)
+                wrench[k], self._damping[k], self.n_submerged[k] = mesh_wrench_damping(
+                    c_body, n_body, area, R, pos, self._twists[k, :3], self._twists[k, 3:], *consts, scratch)
         self.wall_s += time.perf_counter() - t0
         damping = self._damping.view()
         damping.flags.writeable = False
