@@ -85,9 +85,9 @@ class RftParams(Params):
     # the damping matrix only conditions the implicit step (a steady state does not depend on
     # it), so it is refreshed every few intervals: 3 of the 4 traction evaluations are its own
     jacobian_every: int = Field(default=4, ge=1, le=100)
-    # the wrench of the intervals in between (and of the Newton iterations) summed in single
-    # precision: twice as fast, within some 1e-7 of its largest component (docs/rft.md "Speed");
-    # False: double precision throughout (a wrench differentiated numerically)
+    # the wrench of the intervals in between (and of the Newton iterations) computed in single
+    # precision: the law twice as fast, the wrench within some 1e-7 of its largest component
+    # (docs/rft.md "Speed"); False: double precision throughout (a wrench differentiated numerically)
     single_precision: bool = True
     # Newton iterations on the implicit step where the linearisation cannot be trusted (a step
     # that changes some submerged face's velocity by more than the regularisation speed and by
