@@ -201,7 +201,7 @@ def _plus_wrench(w, fx, fy, fz, rx, ry, rz):
 
 @njit(cache=True, fastmath=True, error_model="numpy")
 def mesh_wrenches(c_body, n_body, area, rows, reach, pos, quat, twist, surface_z, rho_g, xi, drag_factor,
-                  friction, side_k, v_reg, ramp, inertial_rho, real, R_out, wrench_out, submerged_out):
+                  friction, side_k, v_reg, ramp, inertial_rho, R_out, wrench_out, submerged_out, real):
     """Every rigid mesh k of a terrain in one call: the wrench ``wrench_out[k]`` (6,) of its
     triangles' tractions about ``pos[k]`` (force [N], torque [N m]), how many triangles are
     submerged (``submerged_out[k]``) and its rotation matrix (``R_out[k]``, from the unit
@@ -243,6 +243,18 @@ def mesh_wrenches(c_body, n_body, area, rows, reach, pos, quat, twist, surface_z
         for a in range(6):
             wrench_out[k, a] = wrench[a]
         submerged_out[k] = int(submerged)
+
+
+# ``mesh_wrenches`` in each precision, for calls from Python: a float type passed as an argument
+# costs some 8 us of dispatch a call, more than a small mesh's law
+@njit(cache=True)
+def mesh_wrenches_single(*args):
+    mesh_wrenches(*args, np.float32)
+
+
+@njit(cache=True)
+def mesh_wrenches_double(*args):
+    mesh_wrenches(*args, np.float64)
 
 
 @njit(cache=True, fastmath=True, error_model="numpy")
@@ -498,16 +510,16 @@ class RftTerrain:
         wrench = np.zeros((n, 6))
         self._positions = np.array([m.position for m in meshes], float).reshape(n, 3)
         if twists is None:
-            self._twists = np.array([np.concatenate([m.velocity, m.angular_velocity]) for m in meshes],
-                                    float).reshape(n, 6)
+            self._twists = np.concatenate([np.array([m.velocity for m in meshes], float).reshape(n, 3),
+                                           np.array([m.angular_velocity for m in meshes], float).reshape(n, 3)], axis=1)
         else:
             self._twists = np.array(twists, float).reshape(n, 6)
         if not with_jacobian:
-            real, arrays = ((np.float32, self._all_xyz32) if self.params.single_precision
-                            else (np.float64, self._all_xyz))
-            mesh_wrenches(*arrays, self._rows, self._reach_m, self._positions,
-                          np.array([m.orientation for m in meshes], float).reshape(n, 4), self._twists, *consts, real,
-                          self._rotations, wrench, self.n_submerged)
+            kernel, arrays = ((mesh_wrenches_single, self._all_xyz32) if self.params.single_precision
+                              else (mesh_wrenches_double, self._all_xyz))
+            kernel(*arrays, self._rows, self._reach_m, self._positions,
+                   np.array([m.orientation for m in meshes], float).reshape(n, 4), self._twists, *consts,
+                   self._rotations, wrench, self.n_submerged)
         else:
             for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, self._rows_xyz, self._scratch)):
                 pos = self._positions[k]
