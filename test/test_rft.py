@@ -12,10 +12,17 @@ RHO, G = 1500.0, 9.81
 MU = 0.174  # glass on ABS (config/materials.yaml): a bare RftParams leaves it to the run's materials
 
 
+def in_double(params: RftParams) -> RftParams:
+    """The medium computed in double precision: the checks of the law against its closed forms
+    hold to rounding there (``test_the_tractions_in_single_precision_are_the_tractions_in_double``
+    checks the runs' single precision against it)."""
+    return params.model_copy(update={"single_precision": False})
+
+
 def _plate_load(params, extents, centre_z, velocity, gravity=G):
     mesh = MeshBody(box_mesh(extents), material=0, position=np.array([0.0, 0.0, centre_z]),
                     velocity=np.asarray(velocity, float))
-    terrain = RftTerrain(params, [mesh], (0.0, 0.0, -gravity))
+    terrain = RftTerrain(in_double(params), [mesh], (0.0, 0.0, -gravity))
     wrench, damping = terrain.loads([mesh])
     return wrench[0], damping[0]
 
@@ -87,7 +94,7 @@ def test_a_buried_spinning_cylinder_feels_its_side_friction_and_no_ploughing_wha
         tm.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))  # axis along x
         mesh = MeshBody(mesh_geometry(tm.vertices, tm.faces, "hub"), material=0,
                         position=np.array([0.0, 0.0, -depth]), angular_velocity=np.array([spin, 0.0, 0.0]))
-        return RftTerrain(calibrated(**update), [mesh], (0.0, 0.0, -G)).loads([mesh])[0][0]
+        return RftTerrain(in_double(calibrated(**update)), [mesh], (0.0, 0.0, -G)).loads([mesh])[0][0]
 
     p = calibrated()
     per_length = (p.friction * p.lateral_pressure_k * p.bulk_density_kg_m3 * G * depth * radius ** 2
@@ -130,7 +137,7 @@ def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist(
                     orientation=Rotation.from_euler("xyz", [0.2, 0.05, 0.1]).as_quat(scalar_first=True))
     mesh.velocity, mesh.angular_velocity = twist[:3], twist[3:]
     # the numerical derivative needs the wrench in double precision
-    terrain = RftTerrain(calibrated(single_precision=False), [mesh], (0.0, 0.0, -G))
+    terrain = RftTerrain(in_double(calibrated()), [mesh], (0.0, 0.0, -G))
     wrench, damping = terrain.loads([mesh])
     assert terrain.n_submerged[0] > 1000 and np.linalg.norm(wrench[0, :3]) > 1.0
     numeric = np.empty((6, 6))
@@ -149,11 +156,13 @@ def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist(
     assert np.all(wrench == 0.0) and np.all(damping == 0.0) and terrain.n_submerged[0] == 0
 
 
-def test_the_wrench_in_single_precision_is_the_wrench_in_double():
-    """Between the damping matrix's refreshes the wrench is summed in single precision (twice the
-    triangles a vector instruction): on a P6 screw half buried, tilted, turning and drifting,
-    and on one just dipping into the grains, it is the double-precision wrench within 1e-6 of
-    its largest force and torque (some 1e-7 measured), the same triangles submerged."""
+def test_the_tractions_in_single_precision_are_the_tractions_in_double():
+    """Runs compute the tractions in single precision (twice the triangles a vector instruction):
+    on a P6 screw half buried, tilted, turning and drifting, and on one just dipping into the
+    grains, the wrench is the double-precision one within 1e-6 of its largest force and torque
+    (some 1e-7 measured) and the damping matrix within 1e-3 of each block's largest entry (up to
+    5e-4 measured; its differencing step is 1e-2 of the leading ramp in single precision, 1e-3
+    in double), the same triangles submerged."""
     from scipy.spatial.transform import Rotation
 
     from screw_vehicle_sim.craft.geometry import screw_mesh, screw_preset
@@ -163,16 +172,21 @@ def test_the_wrench_in_single_precision_is_the_wrench_in_double():
         mesh = MeshBody(geometry, material=0, position=np.array([0.25, -0.1, -depth_m]),
                         orientation=Rotation.from_euler("xyz", [0.2, 0.05, 0.1]).as_quat(scalar_first=True),
                         velocity=np.array([0.03, 0.004, -0.002]), angular_velocity=np.array([0.05, -0.1, 2 * math.pi]))
-        wrenches, submerged = [], []
-        for single in (True, False):
-            terrain = RftTerrain(calibrated(single_precision=single), [mesh], (0.0, 0.0, -G))
-            wrenches.append(terrain.loads([mesh], with_jacobian=False)[0][0])
-            submerged.append(terrain.n_submerged[0])
-        single, double = wrenches
-        assert submerged[0] == submerged[1] > 0 and np.abs(double[:3]).max() > 0.01
-        for part in (slice(0, 3), slice(3, 6)):
-            assert np.abs(single[part] - double[part]).max() < 1e-6 * np.abs(double[part]).max()
-        assert not np.array_equal(single, double)  # it was single precision
+        for with_jacobian in (False, True):
+            loads, submerged = [], []
+            for params in (calibrated(), in_double(calibrated())):
+                terrain = RftTerrain(params, [mesh], (0.0, 0.0, -G))
+                wrench, damping = terrain.loads([mesh], with_jacobian=with_jacobian)
+                loads.append((wrench[0], damping[0].copy()))
+                submerged.append(terrain.n_submerged[0])
+            (single, d_single), (double, d_double) = loads
+            assert submerged[0] == submerged[1] > 0 and np.abs(double[:3]).max() > 0.01
+            for rows in (slice(0, 3), slice(3, 6)):
+                assert np.abs(single[rows] - double[rows]).max() < 1e-6 * np.abs(double[rows]).max()
+                for cols in (slice(0, 3), slice(3, 6)):
+                    block = d_double[rows, cols]
+                    assert np.abs(d_single[rows, cols] - block).max() <= 1e-3 * np.abs(block).max()
+            assert not np.array_equal(single, double)  # it was single precision
 
 
 def test_forces_scale_linearly_with_gravity_at_scaled_speed():
@@ -196,7 +210,7 @@ def test_forces_scale_linearly_with_gravity_at_scaled_speed():
         for part in model.parts:
             x, o, v, w = part_pose(part, st, model.inertia)
             meshes.append(MeshBody(part.geometry, 0, position=x, orientation=o, velocity=v, angular_velocity=w))
-        return RftTerrain(params, meshes, (0.0, 0.0, -g)).loads(meshes)[0]
+        return RftTerrain(in_double(params), meshes, (0.0, 0.0, -g)).loads(meshes)[0]
 
     p = RftParams(friction=MU)
     earth, moon = loads(G, 1.0, p), loads(q * G, math.sqrt(q), p)

@@ -85,9 +85,9 @@ class RftParams(Params):
     # the damping matrix only conditions the implicit step (a steady state does not depend on
     # it), so it is refreshed every few intervals: 3 of the 4 traction evaluations are its own
     jacobian_every: int = Field(default=4, ge=1, le=100)
-    # the wrench of the intervals in between (and of the Newton iterations) computed in single
-    # precision: the law twice as fast, the wrench within some 1e-7 of its largest component
-    # (docs/rft.md "Speed"); False: double precision throughout (a wrench differentiated numerically)
+    # the tractions computed in single precision: the law twice as fast, the wrench within some
+    # 1e-7 of its largest component and the damping matrix within 1e-3 (docs/rft.md "Speed");
+    # False: double precision (a wrench differentiated numerically, checks to rounding)
     single_precision: bool = True
     # Newton iterations on the implicit step where the linearisation cannot be trusted (a step
     # that changes some submerged face's velocity by more than the regularisation speed and by
@@ -245,8 +245,8 @@ def mesh_wrenches(c_body, n_body, area, rows, reach, pos, quat, twist, surface_z
         submerged_out[k] = int(submerged)
 
 
-# ``mesh_wrenches`` in each precision, for calls from Python: a float type passed as an argument
-# costs some 8 us of dispatch a call, more than a small mesh's law
+# ``mesh_wrenches`` and ``mesh_wrench_damping`` in each precision, for calls from Python: a float
+# type passed as an argument costs some 8 us of dispatch a call, more than a small mesh's law
 @njit(cache=True)
 def mesh_wrenches_single(*args):
     mesh_wrenches(*args, np.float32)
@@ -257,14 +257,33 @@ def mesh_wrenches_double(*args):
     mesh_wrenches(*args, np.float64)
 
 
+@njit(cache=True)
+def mesh_wrench_damping_single(*args):
+    return mesh_wrench_damping(*args, np.float32)
+
+
+@njit(cache=True)
+def mesh_wrench_damping_double(*args):
+    return mesh_wrench_damping(*args, np.float64)
+
+
 @njit(cache=True, fastmath=True, error_model="numpy")
 def _triangle_forces(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
-                     side_k, v_reg, ramp, inertial_rho, ex, ey, ez, out):
+                     side_k, v_reg, ramp, inertial_rho, ex, ey, ez, out, real):
     """Each triangle's force at its velocity plus h (ex, ey, ez), h the differencing step of its
     Jacobian, into rows 0-2 of ``out`` (., m); with e = 0 also its lever arm about ``pos``
-    (rows 3-5) and h (row 6). (One evaluation a pass: a loop of four does not vectorise.)"""
-    R = _entries(R)
-    z0, v0, v1, v2, o0, o1, o2 = pos[2], vel[0], vel[1], vel[2], omega[0], omega[1], omega[2]
+    (rows 3-5) and h (row 6), all in the float type ``real`` (``out``'s). (One evaluation a pass:
+    a loop of four does not vectorise.)"""
+    R = (real(R[0, 0]), real(R[0, 1]), real(R[0, 2]), real(R[1, 0]), real(R[1, 1]), real(R[1, 2]), real(R[2, 0]),
+         real(R[2, 1]), real(R[2, 2]))
+    z0, top = real(pos[2]), real(surface_z)
+    v0, v1, v2, o0, o1, o2 = real(vel[0]), real(vel[1]), real(vel[2]), real(omega[0]), real(omega[1]), real(omega[2])
+    c_rho_g, c_xi, c_drag, c_mu = real(rho_g), real(xi), real(drag_factor), real(friction)
+    c_side_k, c_v_reg, c_ramp, c_inertial = real(side_k), real(v_reg), real(ramp), real(inertial_rho)
+    c_ex, c_ey, c_ez = real(ex), real(ey), real(ez)
+    # the step as a fraction of the ramp: in single precision wider, so that the difference of
+    # two forces stands well above their rounding (still a hundredth of the ramp)
+    rel = real(1e-3) if real(1e-300) > real(0.0) else real(1e-2)
     for i in range(c_body.shape[1]):
         rx, ry, rz = _rotated(R, c_body[0, i], c_body[1, i], c_body[2, i])
         nx, ny, nz = _rotated(R, n_body[0, i], n_body[1, i], n_body[2, i])
@@ -272,10 +291,10 @@ def _triangle_forces(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g,
         vy = v1 + o2 * rx - o0 * rz
         vz = v2 + o0 * ry - o1 * rx
         # a step well inside the regularisation and ramp widths, so their slopes are seen
-        h = 1e-3 * ramp * max(math.sqrt(vx * vx + vy * vy + vz * vz), v_reg)
-        out[0, i], out[1, i], out[2, i] = element_traction(surface_z - (z0 + rz), nx, ny, nz, area[i], vx + h * ex,
-                                                           vy + h * ey, vz + h * ez, rho_g, xi, drag_factor,
-                                                           friction, side_k, v_reg, ramp, inertial_rho)
+        h = rel * c_ramp * max(math.sqrt(vx * vx + vy * vy + vz * vz), c_v_reg)
+        out[0, i], out[1, i], out[2, i] = element_traction(top - (z0 + rz), nx, ny, nz, area[i], vx + h * c_ex,
+                                                           vy + h * c_ey, vz + h * c_ez, c_rho_g, c_xi, c_drag,
+                                                           c_mu, c_side_k, c_v_reg, c_ramp, c_inertial, real)
         if out.shape[0] > 3:
             out[3, i], out[4, i], out[5, i], out[6, i] = rx, ry, rz, h
 
@@ -305,24 +324,26 @@ def _add9(acc, A, sign):
 
 @njit(cache=True, fastmath=True, error_model="numpy")
 def mesh_wrench_damping(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction,
-                        side_k, v_reg, ramp, inertial_rho, scratch):
-    """One rigid mesh (its triangles' arrays, pose ``R``, ``pos`` and twist as ``mesh_wrenches``
-    takes them, in double precision): the wrench (6,) about ``pos``, its Jacobian on the twist
+                        side_k, v_reg, ramp, inertial_rho, scratch, real):
+    """One rigid mesh (its triangles' arrays of float type ``real``, pose ``R``, ``pos`` and twist
+    as ``mesh_wrenches`` takes them): the wrench (6,) about ``pos``, its Jacobian on the twist
     as a damping matrix D = -d wrench / d twist (6, 6) = sum_i J_i^T (-K_i) J_i with J_i = [I,
     -[r_i]x] (K_i the triangle's d force / d velocity; forward differences) and how many
-    triangles are submerged. ``scratch`` (16, m): the per-triangle terms."""
+    triangles are submerged. ``scratch`` (16, m), of type ``real``: the per-triangle terms (the
+    assembly sums them in double)."""
     args = (c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g, xi, drag_factor, friction, side_k, v_reg,
             ramp, inertial_rho)
-    _triangle_forces(*args, 0.0, 0.0, 0.0, scratch[:7])
-    _triangle_forces(*args, 1.0, 0.0, 0.0, scratch[7:10])
-    _triangle_forces(*args, 0.0, 1.0, 0.0, scratch[10:13])
-    _triangle_forces(*args, 0.0, 0.0, 1.0, scratch[13:16])
+    _triangle_forces(*args, 0.0, 0.0, 0.0, scratch[:7], real)
+    _triangle_forces(*args, 1.0, 0.0, 0.0, scratch[7:10], real)
+    _triangle_forces(*args, 0.0, 1.0, 0.0, scratch[10:13], real)
+    _triangle_forces(*args, 0.0, 0.0, 1.0, scratch[13:16], real)
     wrench = (0.0,) * 6
     dvv = dvw = dwv = dww = (0.0,) * 9  # the blocks of D, row-major
     submerged = 0
     for i in range(c_body.shape[1]):
-        fx, fy, fz, rx, ry, rz, h = (scratch[0, i], scratch[1, i], scratch[2, i], scratch[3, i], scratch[4, i],
-                                     scratch[5, i], scratch[6, i])
+        col = (float(scratch[0, i]), float(scratch[1, i]), float(scratch[2, i]), float(scratch[3, i]),
+               float(scratch[4, i]), float(scratch[5, i]), float(scratch[6, i]))
+        fx, fy, fz, rx, ry, rz, h = col
         submerged += 1 if surface_z - (pos[2] + rz) > 0.0 else 0  # (an emerged triangle's terms are all 0)
         wrench = _plus_wrench(wrench, fx, fy, fz, rx, ry, rz)
         K = ((scratch[7, i] - fx) / h, (scratch[10, i] - fx) / h, (scratch[13, i] - fx) / h,
@@ -476,7 +497,9 @@ class RftTerrain:
         # (unsigned: numba checks a signed index for wraparound on every read, which keeps LLVM
         # from vectorising a loop from ``rows[k]``)
         self._rows = np.concatenate([[0], np.cumsum(counts)]).astype(np.uint64)
+        self._rows_xyz32 = [tuple(a.astype(np.float32) for a in rows) for rows in self._rows_xyz]
         self._scratch = [np.empty((16, n)) for n in counts]
+        self._scratch32 = [np.empty((16, n), np.float32) for n in counts]
         self._all_xyz = tuple(np.ascontiguousarray(np.concatenate([rows[j] for rows in self._rows_xyz], axis=-1))
                               for j in range(3))
         self._all_xyz32 = tuple(a.astype(np.float32) for a in self._all_xyz)
@@ -521,14 +544,17 @@ class RftTerrain:
                    np.array([m.orientation for m in meshes], float).reshape(n, 4), self._twists, *consts,
                    self._rotations, wrench, self.n_submerged)
         else:
-            for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, self._rows_xyz, self._scratch)):
+            single = self.params.single_precision
+            kernel, rows_xyz, scratches = ((mesh_wrench_damping_single, self._rows_xyz32, self._scratch32) if single
+                                           else (mesh_wrench_damping_double, self._rows_xyz, self._scratch))
+            for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, rows_xyz, scratches)):
                 pos = self._positions[k]
                 if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
                     self.n_submerged[k] = 0  # (its row of ``wrench`` stays zero; ``linearisation_fails`` skips it)
                     self._damping[k] = 0.0
                     continue
                 self._rotations[k] = R = quat_matrix(mesh.orientation)
-                wrench[k], self._damping[k], self.n_submerged[k] = mesh_wrench_damping(
+                wrench[k], self._damping[k], self.n_submerged[k] = kernel(
                     c_body, n_body, area, R, pos, self._twists[k, :3], self._twists[k, 3:], *consts, scratch)
         self.wall_s += time.perf_counter() - t0
         damping = self._damping.view()
