@@ -43,8 +43,9 @@ def test_craft_at_rest_is_carried_by_the_bed_with_its_weight(coarse):
 
 def test_coarse_run_drives_forward_at_about_the_screws_speed_and_straight(coarse):
     """The coarse configuration drives forward, but it does not slip: its travel ratio is 1
-    within the run-to-run scatter (0.96-1.03 at 30-90 rpm, docs/reproduction.md: the 8 mm grains
-    jam in the flight gaps and ride with the screw, docs/rft.md), where the lab's is 0.66. So
+    within the run-to-run scatter (0.96-1.03 at 30-90 rpm, docs/reproduction.md; 4 and 6 mm
+    grains do the same, so it is the DEM packing's stiffness, not the grain-to-gap ratio), where
+    the lab's is 0.66. So
     "slip between 0 and 1" (the issue's test) holds on the RFT terrain (test_rft) and not here;
     this test bounds what the coarse model does: forward, slip < 1, and not outrunning its screws
     by more than 10 % (it may pass them a little riding down its own trench)."""
