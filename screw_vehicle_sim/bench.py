@@ -3,7 +3,7 @@
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
     python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05] [--interval-s 0.004]
-        [--jacobian-every 16]
+        [--jacobian-every 16] [--single-precision]
     python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
         [--interval-s 0.004] [--jacobian-every 16]
     python -m screw_vehicle_sim.bench node [--run-config run_rft] [--sim-s 3.0] [--rpm 60]
@@ -21,7 +21,8 @@ repeat, so that our figure is quoted as a ratio measured on the same machine at 
 spent in the terrain's tractions, and, in the same run, the coarse DEM craft run's cost per
 simulated second, so the speed-up is a ratio measured at the same time. ``--interval-s`` and
 ``--jacobian-every`` (``rft`` and ``rest``, like ``--newton-iterations``) override the medium's
-coupling interval and damping refresh: the trade of speed against accuracy (docs/rft.md "Speed").
+coupling interval and damping refresh: the trade of speed against accuracy (docs/rft.md "Speed");
+``--single-precision`` computes the tractions in float32 (``rft.single_precision``).
 
 ``rest``: the craft dropped on the RFT half-space with its motors at 0 rpm (1.5 s at Earth
 gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
@@ -265,9 +266,10 @@ def bench_analysis(args) -> None:
 
 
 def _rft_overrides(args) -> dict:
-    """The ``rft`` block of ``--interval-s``, ``--jacobian-every`` and ``--newton-iterations``."""
+    """The ``rft`` block of ``--interval-s``, ``--jacobian-every``, ``--newton-iterations`` and
+    ``--single-precision``."""
     given = {"interval_s": args.interval_s, "jacobian_every": args.jacobian_every,
-             "newton_iterations": args.newton_iterations}
+             "newton_iterations": args.newton_iterations, "single_precision": args.single_precision or None}
     return {k: v for k, v in given.items() if v is not None}
 
 
@@ -433,6 +435,7 @@ def main(argv=None) -> int:
         parser.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
         parser.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
         parser.add_argument("--jacobian-every", type=int, help="rft.jacobian_every (default: the config's)")
+        parser.add_argument("--single-precision", action="store_true", help="rft.single_precision: true")
     nd = sub.add_parser("node", help="the ROS 2 node's unpaced real-time factor on a terrain")
     nd.add_argument("--run-config", default="run_rft")
     nd.add_argument("--sim-s", type=float, default=3.0)

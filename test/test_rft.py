@@ -15,7 +15,7 @@ MU = 0.174  # glass on ABS (config/materials.yaml): a bare RftParams leaves it t
 def in_double(params: RftParams) -> RftParams:
     """The medium computed in double precision: the checks of the law against its closed forms
     hold to rounding there (``test_the_tractions_in_single_precision_are_the_tractions_in_double``
-    checks the runs' single precision against it)."""
+    checks the single precision against it)."""
     return params.model_copy(update={"single_precision": False})
 
 
@@ -157,7 +157,7 @@ def test_the_damping_matrix_is_the_derivative_of_the_screws_wrench_on_its_twist(
 
 
 def test_the_tractions_in_single_precision_are_the_tractions_in_double():
-    """Runs compute the tractions in single precision (twice the triangles a vector instruction):
+    """``single_precision`` computes the tractions in float32 (twice the triangles a vector instruction):
     on a P6 screw half buried, tilted, turning and drifting, and on one just dipping into the
     grains, the wrench is the double-precision one within 1e-6 of its largest force and torque
     (some 1e-7 measured) and the damping matrix within 1e-3 of each block's largest entry (up to
@@ -174,7 +174,7 @@ def test_the_tractions_in_single_precision_are_the_tractions_in_double():
                         velocity=np.array([0.03, 0.004, -0.002]), angular_velocity=np.array([0.05, -0.1, 2 * math.pi]))
         for with_jacobian in (False, True):
             loads, submerged = [], []
-            for params in (calibrated(), in_double(calibrated())):
+            for params in (calibrated(single_precision=True), in_double(calibrated())):
                 terrain = RftTerrain(params, [mesh], (0.0, 0.0, -G))
                 wrench, damping = terrain.loads([mesh], with_jacobian=with_jacobian)
                 loads.append((wrench[0], damping[0].copy()))

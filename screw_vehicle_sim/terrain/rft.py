@@ -86,9 +86,11 @@ class RftParams(Params):
     # it), so it is refreshed every few intervals: 3 of the 4 traction evaluations are its own
     jacobian_every: int = Field(default=4, ge=1, le=100)
     # the tractions computed in single precision: the law twice as fast, the wrench within some
-    # 1e-7 of its largest component and the damping matrix within 1e-3 (docs/rft.md "Speed");
-    # False: double precision (a wrench differentiated numerically, checks to rounding)
-    single_precision: bool = True
+    # 1e-7 of its largest component and the damping matrix within 1e-3, but a run's figures then
+    # reproduce only to some 1e-7 between processes (numba's freshly compiled kernels and the
+    # same loaded from its cache round differently: 3e-15 apart in double), so a campaign on a
+    # cluster would not give the table of the same runs one by one (docs/rft.md "Speed")
+    single_precision: bool = False
     # Newton iterations on the implicit step where the linearisation cannot be trusted (a step
     # that changes some submerged face's velocity by more than the regularisation speed and by
     # more than ``newton_trigger`` of the mesh's largest face speed: a craft coming to rest,
