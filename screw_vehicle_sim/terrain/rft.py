@@ -182,10 +182,12 @@ def generic_alpha(beta, gamma):
 
 
 @njit(cache=True, inline="always")
-def _entries(R):
-    """A 3 x 3 array's nine entries, row by row: the loops over triangles hold the pose in
-    scalars and read no array but their own, so the vectoriser need not check them for aliasing."""
-    return R[0, 0], R[0, 1], R[0, 2], R[1, 0], R[1, 1], R[1, 2], R[2, 0], R[2, 1], R[2, 2]
+def _entries(R, real=np.float64):
+    """A 3 x 3 array's nine entries, row by row, as the float type ``real``: the loops over
+    triangles hold the pose in scalars and read no array but their own, so the vectoriser need
+    not check them for aliasing."""
+    return (real(R[0, 0]), real(R[0, 1]), real(R[0, 2]), real(R[1, 0]), real(R[1, 1]), real(R[1, 2]),
+            real(R[2, 0]), real(R[2, 1]), real(R[2, 2]))
 
 
 @njit(cache=True, inline="always")
@@ -224,9 +226,7 @@ def mesh_wrenches(c_body, n_body, area, rows, reach, pos, quat, twist, surface_z
         if pos[k, 2] - reach[k] >= surface_z:
             continue
         R_out[k] = rotation_matrix(quat[k])
-        Rk = R_out[k]
-        R = (real(Rk[0, 0]), real(Rk[0, 1]), real(Rk[0, 2]), real(Rk[1, 0]), real(Rk[1, 1]), real(Rk[1, 2]),
-             real(Rk[2, 0]), real(Rk[2, 1]), real(Rk[2, 2]))
+        R = _entries(R_out[k], real)
         z0, top = real(pos[k, 2]), real(surface_z)
         v0, v1, v2 = real(twist[k, 0]), real(twist[k, 1]), real(twist[k, 2])
         o0, o1, o2 = real(twist[k, 3]), real(twist[k, 4]), real(twist[k, 5])
@@ -276,8 +276,7 @@ def _triangle_forces(c_body, n_body, area, R, pos, vel, omega, surface_z, rho_g,
     Jacobian, into rows 0-2 of ``out`` (., m); with e = 0 also its lever arm about ``pos``
     (rows 3-5) and h (row 6), all in the float type ``real`` (``out``'s). (One evaluation a pass:
     a loop of four does not vectorise.)"""
-    R = (real(R[0, 0]), real(R[0, 1]), real(R[0, 2]), real(R[1, 0]), real(R[1, 1]), real(R[1, 2]), real(R[2, 0]),
-         real(R[2, 1]), real(R[2, 2]))
+    R = _entries(R, real)
     z0, top = real(pos[2]), real(surface_z)
     v0, v1, v2, o0, o1, o2 = real(vel[0]), real(vel[1]), real(vel[2]), real(omega[0]), real(omega[1]), real(omega[2])
     c_rho_g, c_xi, c_drag, c_mu = real(rho_g), real(xi), real(drag_factor), real(friction)
