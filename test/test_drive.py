@@ -11,6 +11,7 @@ from screw_vehicle_sim.drive import (DriveParams, EncoderState, GearmotorParams,
                                      packet, parse_packet, power_to_voltage, pwm_to_power, reflected_inertia_kg_m2,
                                      run_on_joint, step)
 from screw_vehicle_sim.drive.firmware import FirmwareParams, PidState, c_div, do_pid
+from screw_vehicle_sim.drive.sabertooth import duty
 from screw_vehicle_sim.errors import ConfigError
 
 SCREW_INERTIA_KG_M2 = 2e-4  # ~0.5 kg of screw flights at ~20 mm radius (50 mm screw)
@@ -109,6 +110,45 @@ def test_a_coasting_screw_stops_without_reversing_when_the_torque_is_held_over_e
         speeds.append(speed)
     assert min(speeds) >= 0.0
     assert speeds[-1] < 1e-4
+
+
+@pytest.mark.parametrize("dt_s", [1e-3, 2e-3, 5e-3, 8e-3, 0.01])
+def test_the_firmware_counts_its_frames_ticks_on_its_own_clock_whatever_the_step(dt_s):
+    """The firmware's PID counts the encoder's ticks over its own 33 ms frames; a solver step
+    that does not divide the frame must not change the windows: with the joint turning at a
+    steady 60 rpm, every frame from the first sees speed x 33 ms of ticks (to the one tick of
+    the count's own quantisation) at 1 to 10 ms steps. (Run at the next step's start instead, a
+    frame counts up to one step more: 40 ms, +21 %, every few frames at 8 ms.) The torque acts
+    from each frame's own time: over a 10 ms step the mean is that of the voltages before and
+    after it, weighted by their time."""
+    speed = 60.0 * RAD_S_PER_RPM
+    expected = speed * P.firmware.pid_interval_ns * 1e-9 * P.motor.counts_per_output_rev / (2 * math.pi)
+    state = new_state(P)
+    command_rpm(P, state, 60.0)
+    inputs, frames_seen, angle = [], 0, 0.0
+    for k in range(round(1.0 / dt_s)):
+        step(P, state, dt_s, angle, speed)
+        angle += speed * dt_s
+        if state.next_pid_ns != (frames_seen + 1) * P.firmware.pid_interval_ns:  # frames ran in this step
+            frames_seen = state.next_pid_ns // P.firmware.pid_interval_ns - 1
+            inputs.append(state.pid.prev_input)
+    assert frames_seen >= 29
+    assert max(abs(i - expected) for i in inputs[1:]) <= 1.0, (expected, inputs)
+
+
+def test_a_frame_inside_a_step_sets_the_torque_from_its_own_time():
+    """A step of 10 ms holding a PID frame 3 ms into it: the mean torque is 0.3 of the torque at
+    the power before the frame plus 0.7 of that at the power after it (the joint held still)."""
+    state = new_state(P)
+    command_rpm(P, state, 60.0)
+    state.time_ns = P.firmware.pid_interval_ns - 3_000_000  # the frame falls 3 ms into the step
+    state.power = 5
+    s = step(P, state, 0.01, 0.0, 0.0)
+    assert state.power == 20  # the first frame's PWM, (20 x 106) / 50 = 42, is power 42 x 127 / 255 = 20
+    torque = {p: motor_torque_nm(power_to_voltage(p, P.driver.supply_v), 0.0, C,
+                                 duty(p) ** 2 * P.driver.source_resistance_ohm, P.driver.current_limit_a)[0]
+              for p in (5, 20)}
+    assert s.joint_torque_nm == pytest.approx(0.3 * torque[5] + 0.7 * torque[20], rel=1e-12)
 
 
 def test_encoder_counts_exactly_with_non_integer_ratio():

@@ -3,8 +3,10 @@
 The chain reads the joint (angle and speed, owned by the rigid-body solver) and returns the torque
 on it. One ``step`` per solver step, in this order: the encoder follows the joint angle; AUTO_STOP;
 a PID frame if one is due (its PWM goes to the Sabertooth as a packet and becomes a held voltage);
-then the gearmotor torque at the current joint speed. The voltage is a zero-order hold over the
-33 ms frame; the serial latency of the packet (~4 ms at 9600 baud) is neglected.
+then the gearmotor torque at the current joint speed, averaged over the step, in which any frame
+falling due runs at its own time (the encoder read at the joint's angle then). The voltage is a
+zero-order hold over the 33 ms frame; the serial latency of the packet (~4 ms at 9600 baud) is
+neglected.
 """
 from __future__ import annotations
 
@@ -56,7 +58,8 @@ class DriveState:
 
 @dataclass(frozen=True)
 class DriveSample:
-    """What is recorded per screw per step."""
+    """What is recorded per screw per step: the joint and the encoder at the step's start, the
+    motor's current, torque, power and voltage as means over the step."""
 
     time_s: float
     screw_angle_rad: float
@@ -65,7 +68,7 @@ class DriveSample:
     joint_torque_nm: float
     mech_power_w: float  # joint torque x joint angular speed
     voltage_v: float
-    power: int  # Sabertooth signed power
+    power: int  # Sabertooth signed power at the step's start
     encoder_ticks: int
     target_ticks_per_frame: int
 
@@ -109,6 +112,19 @@ def direct_power(state: DriveState, power: int) -> None:
     state.rpm_setpoint = 0.0
 
 
+def _pid_frame(params: DriveParams, state: DriveState) -> None:
+    """The firmware's frame due now: the PID on the encoder count, its PWM to the Sabertooth."""
+    fw = params.firmware
+    state.next_pid_ns += fw.pid_interval_ns
+    pwm = update_pid(fw, state.pid, state.encoder.ticks)
+    if pwm is not None:
+        # Round trip through the bytes, so the 7-bit quantization is the protocol's own.
+        drv = params.driver
+        sent = motor_packet(drv.address, drv.motor, pwm_to_power(pwm, fw.max_pwm))
+        _, command, data = parse_packet(sent)
+        state.power = signed_power(command, data)[1]
+
+
 def _firmware_tick(params: DriveParams, state: DriveState) -> None:
     fw = params.firmware
     if state.pid.moving and state.time_ns - state.last_command_ns > round(fw.auto_stop_s * 1e9):
@@ -116,27 +132,26 @@ def _firmware_tick(params: DriveParams, state: DriveState) -> None:
         state.power = 0
         state.rpm_setpoint = 0.0
     while state.time_ns >= state.next_pid_ns:
-        state.next_pid_ns += fw.pid_interval_ns
-        pwm = update_pid(fw, state.pid, state.encoder.ticks)
-        if pwm is not None:
-            # Round trip through the bytes, so the 7-bit quantization is the protocol's own.
-            drv = params.driver
-            sent = motor_packet(drv.address, drv.motor, pwm_to_power(pwm, fw.max_pwm))
-            _, command, data = parse_packet(sent)
-            state.power = signed_power(command, data)[1]
+        _pid_frame(params, state)
 
 
 def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: float,
          joint_speed_rad_s: float) -> DriveSample:
     """Advance the chain by ``dt_s`` from the joint state at the step's start; the returned
-    ``joint_torque_nm`` acts on the joint over the step."""
+    ``joint_torque_nm`` (and ``current_a``, ``voltage_v``) is the mean over the step and acts on
+    the joint over it. A firmware frame due inside the step runs at its own time, reading the
+    encoder at the angle the joint has turned to by then (at ``joint_speed_rad_s``): the
+    firmware's 33 ms clock, not the step's, sets the windows its PID counts ticks over (run at
+    the next step's start, a frame would count 40 ms of ticks every sixth frame at 8 ms steps, a
+    21 % error in the speed it regulates); the voltage it sets acts from then on."""
     if not (math.isfinite(dt_s) and dt_s > 0.0):
         raise ConfigError(f"dt_s: must be a finite number > 0 s (got {dt_s!r})")
     state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
     state.joint_angle_rad = joint_angle_rad
     _firmware_tick(params, state)
+    start_ns, start_power, start_ticks = state.time_ns, state.power, state.encoder.ticks
+    end_ns = start_ns + round(dt_s * 1e9)
     drv = params.driver
-    voltage_v = power_to_voltage(state.power, drv.supply_v)
     # the bus sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series
     c = motor_constants(params.motor)
     # The torque is held over the step: below the motor speed that kinetic friction, back-driven
@@ -147,15 +162,32 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     j_rotor = params.motor.rotor_inertia_kg_m2
     friction_speed = (2.0 * dt_s * c.k_t_nm_a * c.friction_current_a / (c.efficiency * j_rotor)
                       if j_rotor > 0.0 else 0.0)
-    torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, c,
-                                           duty(state.power) ** 2 * drv.source_resistance_ohm, drv.current_limit_a,
-                                           friction_speed)
-    sample = DriveSample(time_s=state.time_ns * 1e-9, screw_angle_rad=joint_angle_rad,
-                         screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_a,
+    torque_ns = current_ns = voltage_ns = 0.0  # time integrals over the step [x ns]
+    piece_ns = start_ns
+    while True:  # the step in pieces of constant Sabertooth power, split at the frames inside it
+        until_ns = min(state.next_pid_ns, end_ns)
+        voltage_v = power_to_voltage(state.power, drv.supply_v)
+        torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, c,
+                                               duty(state.power) ** 2 * drv.source_resistance_ohm,
+                                               drv.current_limit_a, friction_speed)
+        torque_ns += torque_nm * (until_ns - piece_ns)
+        current_ns += current_a * (until_ns - piece_ns)
+        voltage_ns += voltage_v * (until_ns - piece_ns)
+        if until_ns >= end_ns:
+            break
+        angle_rad = joint_angle_rad + joint_speed_rad_s * (until_ns - start_ns) * 1e-9
+        state.encoder.advance(angle_rad - state.joint_angle_rad)
+        state.joint_angle_rad = angle_rad
+        state.time_ns = piece_ns = until_ns
+        _pid_frame(params, state)
+    span_ns = end_ns - start_ns
+    torque_nm = torque_ns / span_ns
+    sample = DriveSample(time_s=start_ns * 1e-9, screw_angle_rad=joint_angle_rad,
+                         screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_ns / span_ns,
                          joint_torque_nm=torque_nm, mech_power_w=torque_nm * joint_speed_rad_s,
-                         voltage_v=voltage_v, power=state.power, encoder_ticks=state.encoder.ticks,
+                         voltage_v=voltage_ns / span_ns, power=start_power, encoder_ticks=start_ticks,
                          target_ticks_per_frame=state.pid.target_ticks_per_frame)
-    state.time_ns += round(dt_s * 1e9)
+    state.time_ns = end_ns
     return sample
 
 
