@@ -6,6 +6,8 @@
         [--jacobian-every 16] [--single-precision]
     python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
         [--interval-s 0.004] [--jacobian-every 16]
+    python -m screw_vehicle_sim.bench settings [--config run_rft] [--interval-s 0.008] [--jacobian-every 16]
+        [--single-precision] [--cases P6:60:earth ...]
     python -m screw_vehicle_sim.bench node [--run-config run_rft] [--sim-s 3.0] [--rpm 60]
     python -m screw_vehicle_sim.bench campaign [--base run_coarse] [--runs 8] [--duration 0.1]
 
@@ -28,6 +30,13 @@ coupling interval and damping refresh: the trade of speed against accuracy (docs
 gravity, scaled by g^-1/2), from several drop gaps: the mean and scatter of its vertical
 velocity over the last third (a resting craft must creep smoothly, not chatter; docs/rft.md,
 "At rest"), the mean vertical force over the weight, and the wall time.
+
+``settings``: what faster RFT settings cost in accuracy, case for case: every case of
+``reproduce.DEFAULT_CASES`` (P4, P6, P8 over 30-120 rpm at Earth gravity, P6 at the paper's
+lunar and Ceres rpm, low-gravity runs lasting longer by g^-1/2) on one thread at the
+configuration's settings and at ``--interval-s`` / ``--jacobian-every`` / ``--single-precision``:
+per case the steady velocity and power at both, their difference and each run's real-time
+factor; then the range of the differences at Earth and at low gravity.
 
 ``node``: the ROS 2 node (``sim_node``) on a terrain, unpaced (``real_time`` false), recording
 and publishing as it does for a user, with a subscriber to its ground truth and a host
@@ -57,7 +66,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .dem.params import ContactModelParams, DemParams, MaterialsParams, material_table
+from .dem.params import GRAVITY_PRESETS_M_S2, ContactModelParams, DemParams, MaterialsParams, material_table
 from .dem.particles import make_particles, sphere_template
 from .dem.simulation import DemSimulation, box_planes
 
@@ -324,6 +333,45 @@ def bench_rest(args) -> None:
                   + " | ".join(entries), flush=True)
 
 
+def bench_settings(args) -> None:
+    """``settings``: the cases at the configuration's RFT settings and at the given ones (module doc)."""
+    from .campaigns import scaled_duration_s
+    from .reproduce import parse_case
+    from .runs import load_run_config, run
+
+    numba.set_num_threads(1)
+    levels = {"reference": load_run_config(args.config), "given": load_run_config(args.config, {"rft": _rft_overrides(args)})}
+    for cfg in levels.values():
+        run(cfg.with_overrides(duration_s=0.05), progress=False)  # compile
+    ref_rft, given_rft = levels["reference"].rft, levels["given"].rft
+    print(f"settings config={args.config} reference: interval_s={ref_rft.interval_s:g} jacobian_every={ref_rft.jacobian_every} "
+          f"single_precision={ref_rft.single_precision} | given: interval_s={given_rft.interval_s:g} "
+          f"jacobian_every={given_rft.jacobian_every} single_precision={given_rft.single_precision}")
+    changes: dict[str, list[tuple[float, float]]] = {"earth": [], "low gravity": []}
+    factors: dict[str, list[float]] = {"reference": [], "given": []}
+    for text in args.cases:
+        screw, rpm, gravity = parse_case(text)
+        figures = {}
+        for name, base in levels.items():
+            cfg = base.with_overrides(screw=screw, rpm=rpm, gravity=gravity)
+            cfg = cfg.with_overrides(duration_s=scaled_duration_s(base.run.duration_s, cfg.run.gravity_m_s2))
+            r = run(cfg, progress=False)
+            factors[name].append(cfg.run.duration_s / r.summary["wall_s"])
+            figures[name] = (r.summary["steady_velocity_m_s"], r.summary["steady_power_w"], factors[name][-1])
+        (v0, p0, f0), (v1, p1, f1) = figures["reference"], figures["given"]
+        dv, dp = 100.0 * (v1 / v0 - 1.0), 100.0 * (p1 / p0 - 1.0)
+        at_earth = abs(cfg.run.gravity_m_s2 - GRAVITY_PRESETS_M_S2["earth"]) < 1e-6
+        changes["earth" if at_earth else "low gravity"].append((dv, dp))
+        print(f"case={text} velocity_mm_s={1e3 * v0:.3f}/{1e3 * v1:.3f} ({dv:+.2f} %) power_w={p0:.4f}/{p1:.4f} "
+              f"({dp:+.2f} %) real_time_factor={f0:.3g}/{f1:.3g}", flush=True)
+    for where, rows in changes.items():
+        if rows:
+            dv, dp = np.array(rows).T
+            print(f"{where}: cases={len(rows)} velocity {np.nanmin(dv):+.2f} .. {np.nanmax(dv):+.2f} % "
+                  f"power {np.nanmin(dp):+.2f} .. {np.nanmax(dp):+.2f} %")
+    print("real_time_factor median " + " ".join(f"{name}={statistics.median(f):.3g}" for name, f in factors.items()))
+
+
 def bench_node(args) -> None:
     """``node``: the node's unpaced real-time factor (module doc)."""
     import tempfile
@@ -431,7 +479,10 @@ def main(argv=None) -> int:
     rs.add_argument("--screws", nargs="+", default=["P6"])
     rs.add_argument("--gravity", nargs="+", default=["earth"])
     rs.add_argument("--gaps-mm", type=float, nargs="+", default=[0.3, 0.4, 0.5, 0.6, 0.8, 1.0])
-    for parser in (f, rs):
+    st = sub.add_parser("settings", help="what faster RFT settings cost in accuracy, case for case")
+    st.add_argument("--config", default="run_rft")
+    st.add_argument("--cases", nargs="+", default=None, help="SCREW:RPM:GRAVITY (default: reproduce.DEFAULT_CASES)")
+    for parser in (f, rs, st):
         parser.add_argument("--newton-iterations", type=int, help="rft.newton_iterations (default: the config's)")
         parser.add_argument("--interval-s", type=float, help="rft.interval_s (default: the config's)")
         parser.add_argument("--jacobian-every", type=int, help="rft.jacobian_every (default: the config's)")
@@ -471,6 +522,11 @@ def _dispatch(args) -> None:
         bench_rft(args)
     elif args.what == "rest":
         bench_rest(args)
+    elif args.what == "settings":
+        if args.cases is None:
+            from .reproduce import DEFAULT_CASES
+            args.cases = list(DEFAULT_CASES)
+        bench_settings(args)
     elif args.what == "node":
         bench_node(args)
     elif args.what == "campaign":

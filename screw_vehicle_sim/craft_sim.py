@@ -132,18 +132,17 @@ class CraftSimulation(ABC):
             zeros = np.zeros(len(self.signs))
             angle = rpm = torque = current = power = zeros
             ticks = np.zeros(len(self.signs), np.int64)
-        else:
-            angle = self.signs * [d.screw_angle_rad for d in drive]
-            rpm = self.signs * [d.screw_rpm for d in drive]
-            torque = self.signs * [d.joint_torque_nm for d in drive]
+        else:  # (one array of the samples' figures, a column each: the recording's cost every interval)
+            signed = self.signs[:, None] * np.array([(d.screw_angle_rad, d.screw_rpm, d.joint_torque_nm)
+                                                     for d in drive])
+            angle, rpm, torque = signed.T
             current = np.abs([d.current_a for d in drive])
             power = np.array([d.mech_power_w for d in drive])
             ticks = self.signs.astype(np.int64) * np.array([d.encoder_ticks for d in drive], np.int64)
         markers = self.model.markers_m @ quat_matrix(q).T + x
-        setpoint = self.signs * [st.rpm_setpoint for st in self.drives.states]
-        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, np.asarray(angle, float),
-                           np.asarray(rpm, float), np.asarray(torque, float), np.asarray(current, float),
-                           power, ticks, np.asarray(setpoint, float), self.n_particles)
+        setpoint = self.signs * np.array([st.rpm_setpoint for st in self.drives.states])
+        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, angle.copy(), rpm.copy(),
+                           torque.copy(), current, power, ticks, setpoint, self.n_particles)
 
     @property
     def n_particles(self) -> int:
@@ -225,7 +224,8 @@ class CoupledSimulation(CraftSimulation):
 
     def _advance(self, interval_hint: str) -> None:
         self.craft.step(1)
-        if not np.all(np.isfinite(self.craft.state.x)):
+        x = self.craft.state.x
+        if not math.isfinite(x[0] + x[1] + x[2]):  # (NaN and inf carry through the sum; numpy's check costs 2 us)
             raise TimestepError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
                                 f"{interval_hint}")
 

@@ -261,7 +261,7 @@ class _Recorder:
 
     def add(self, **values):
         for k, v in values.items():
-            self.rows.setdefault(k, []).append(np.asarray(v).copy() if isinstance(v, np.ndarray) else v)
+            self.rows.setdefault(k, []).append(v.copy() if isinstance(v, np.ndarray) else v)
 
     def arrays(self) -> dict[str, np.ndarray]:
         n = min((len(v) for v in self.rows.values()), default=0)  # an add cut short by Ctrl-C leaves a partial row

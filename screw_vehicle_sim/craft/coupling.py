@@ -29,7 +29,7 @@ from typing import Callable, Protocol
 import numpy as np
 from numba import njit
 
-from ..dem.integrate import quat_matrix, rotation_matrix
+from ..dem.integrate import rotation_matrix
 from ..dem.mesh import MeshBody, MeshGeometry
 from ..dem.simulation import DemSimulation
 from . import rigid_body as rb
@@ -93,9 +93,63 @@ def generalised_forces(wrench, arms, R, rotor_of, axes_body):
         q[5] += wrench[i, 5] + rx * fy - ry * fx
         r = rotor_of[i]
         if r >= 0:
-            a = R @ axes_body[r]
-            q[6 + r] += wrench[i, 3] * a[0] + wrench[i, 4] * a[1] + wrench[i, 5] * a[2]
+            for j in range(3):  # the torque along the world axis R a_r
+                q[6 + r] += wrench[i, 3 + j] * (R[j, 0] * axes_body[r, 0] + R[j, 1] * axes_body[r, 1]
+                                                + R[j, 2] * axes_body[r, 2])
     return q
+
+
+@njit(cache=True)
+def twist_maps(positions, x, q, rotor_of, axes_body):
+    """(n, 6, 6 + k): each mesh's twist (velocity at its position ``positions[i]``, angular
+    velocity) from the generalised velocities u = (v, omega, phidot) of the craft at ``x``, ``q``:
+    v - r x omega, omega + phidot_k a_k (a rotor mesh's position is on its axis, so its spin adds
+    no velocity there)."""
+    n, k = positions.shape[0], axes_body.shape[0]
+    R = rotation_matrix(q)
+    T = np.zeros((n, 6, 6 + k))
+    for i in range(n):
+        rx, ry, rz = positions[i, 0] - x[0], positions[i, 1] - x[1], positions[i, 2] - x[2]
+        for a in range(6):
+            T[i, a, a] = 1.0
+        T[i, 0, 4], T[i, 0, 5] = rz, -ry
+        T[i, 1, 3], T[i, 1, 5] = -rz, rx
+        T[i, 2, 3], T[i, 2, 4] = ry, -rx
+        r = rotor_of[i]
+        if r >= 0:
+            for a in range(3):
+                T[i, 3 + a, 6 + r] = R[a, 0] * axes_body[r, 0] + R[a, 1] * axes_body[r, 1] + R[a, 2] * axes_body[r, 2]
+    return T
+
+
+@njit(cache=True)
+def implicit_load(wrench, positions, x, q, rotor_of, axes_body, C, A_inv, T, h, mass, gravity, motor, q_external):
+    """The linearly implicit step of a terrain with damping matrix ``C`` (module doc, 2) in one
+    call: the terrain's generalised forces Q_t of the meshes' ``wrench`` at ``positions``, the
+    other loads q_o (weight, motors, ``q_external``), the change du = A_inv h (Q_t + q_o) with
+    A_inv = (M + h C)^-1, and the terrain's part made implicit, Q_t - C du. Returns
+    (Q_t - C du, du, each mesh's twist change T du (n, 6), q_o)."""
+    n, m = T.shape[0], T.shape[2]
+    q_terrain = generalised_forces(wrench, positions - x, rotation_matrix(q), rotor_of, axes_body)
+    q_other = q_external.copy()
+    for a in range(3):
+        q_other[a] += mass * gravity[a]
+    for j in range(m - 6):
+        q_other[6 + j] += motor[j]
+    du = np.zeros(m)
+    for a in range(m):
+        for b in range(m):
+            du[a] += A_inv[a, b] * (h * (q_terrain[b] + q_other[b]))
+    implicit = q_terrain.copy()
+    for a in range(m):
+        for b in range(m):
+            implicit[a] -= C[a, b] * du[b]
+    twist_change = np.zeros((n, 6))
+    for i in range(n):
+        for a in range(6):
+            for b in range(m):
+                twist_change[i, a] += T[i, a, b] * du[b]
+    return implicit, du, twist_change, q_other
 
 
 @dataclass
@@ -178,6 +232,8 @@ class CoupledCraft:
         self.frames = PartFrames.of(self.parts)
         self._place_meshes()
         self.terrain = terrain_factory(self.meshes)
+        self._gravity = np.asarray(self.terrain.gravity, float)
+        self._newton_iterations = getattr(self.terrain, "newton_iterations", 0)
         self.last_wrench = np.zeros(6)
         self.last_part_force = np.zeros((len(self.parts), 3))  # mean terrain force on each part [N]
         self.last_rotor_torque = np.zeros(len(inertia.rotors))
@@ -194,54 +250,47 @@ class CoupledCraft:
         for mesh, *pose in zip(self.meshes, *self.frames.poses(self.state, self.inertia)):
             mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = pose
 
+    def _mesh_positions(self) -> np.ndarray:
+        """(n_parts, 3) the meshes' positions now (a terrain that moves its meshes through the
+        interval, the DEM, returns their wrenches about where it left them)."""
+        return np.array([m.position for m in self.meshes], float).reshape(-1, 3)
+
     def _twist_maps(self) -> np.ndarray:
-        """(n_parts, 6, 6 + k): each mesh's twist (velocity at its position, angular velocity)
-        from the generalised velocities (v, omega, phidot)."""
-        k = len(self.inertia.rotors)
-        R = quat_matrix(self.state.q)
-        T = np.zeros((len(self.parts), 6, 6 + k))
-        for i, (part, mesh) in enumerate(zip(self.parts, self.meshes)):
-            rx, ry, rz = np.asarray(mesh.position) - self.state.x
-            T[i, :3, :3] = np.eye(3)
-            T[i, :3, 3:6] = -np.array([[0.0, -rz, ry], [rz, 0.0, -rx], [-ry, rx, 0.0]])
-            T[i, 3:, 3:6] = np.eye(3)
-            if part.rotor is not None:  # a rotor mesh's position is on its axis: spin adds no velocity there
-                T[i, 3:, 6 + part.rotor] = R @ np.asarray(self.inertia.rotors[part.rotor].axis, float)
-        return T
+        """(n_parts, 6, 6 + k): ``twist_maps`` of the meshes where they are now."""
+        return twist_maps(self._mesh_positions(), self.state.x, self.state.q, self.frames.rotor_of,
+                          self.inertia.arrays.axes_body)
 
     def _generalised(self, wrench) -> np.ndarray:
         """(6 + k,) generalised forces of per-mesh wrenches (``generalised_forces``)."""
-        arms = np.array([m.position for m in self.meshes]).reshape(-1, 3) - self.state.x
-        return generalised_forces(np.asarray(wrench, float), arms, rotation_matrix(self.state.q),
-                                  self.frames.rotor_of, self.inertia.arrays.axes_body)
+        return generalised_forces(np.asarray(wrench, float), self._mesh_positions() - self.state.x,
+                                  rotation_matrix(self.state.q), self.frames.rotor_of, self.inertia.arrays.axes_body)
 
     def _terrain_load(self, motor, q_external):
-        """One terrain interval: force, torque about the craft's centre of mass and the axial
-        torque on each rotor (the mean of the interval; made linearly implicit where the terrain
-        gives a damping matrix, and solved by Newton where that linearisation fails; module doc)."""
+        """One terrain interval: the generalised forces (6 + k,) of the terrain on the craft (the
+        mean of the interval; made linearly implicit where the terrain gives a damping matrix, and
+        solved by Newton where that linearisation fails; module doc)."""
         load = self.terrain.advance(self.meshes)
         wrench = load.wrench
-        q_terrain = self._generalised(wrench)
-        if load.damping is not None:
+        if load.damping is None:
+            q_terrain = self._generalised(wrench)
+        else:
             if load.damping_fresh or self._implicit is None:
                 T = self._twist_maps()
                 C = np.einsum("nai,nab,nbj->ij", T, load.damping, T)
                 M = rb.mass_matrix(self.state, self.inertia)
                 self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C), T
             C, A_inv, T = self._implicit
-            q_other = np.concatenate([self.inertia.mass_kg * np.asarray(self.terrain.gravity, float), np.zeros(3),
-                                      motor]) + q_external
-            du = A_inv @ (self.terrain.interval_s * (q_terrain + q_other))
             # the twist maps of the damping's interval judge the step (they change slowly); the
             # iteration takes them anew
-            if getattr(self.terrain, "newton_iterations", 0) > 0 and self.terrain.linearisation_fails(self.meshes,
-                                                                                                     T @ du):
+            q_terrain, du, twist_change, q_other = implicit_load(
+                wrench, self._mesh_positions(), self.state.x, self.state.q, self.frames.rotor_of,
+                self.inertia.arrays.axes_body, C, A_inv, T, self.terrain.interval_s, self.inertia.mass_kg,
+                self._gravity, motor, q_external)
+            if self._newton_iterations > 0 and self.terrain.linearisation_fails(self.meshes, twist_change):
                 wrench, q_terrain = self._newton(du, C, self._twist_maps(), q_other)
                 self._implicit = None  # the terrain's damping matrix may be the iteration's now
-            else:
-                q_terrain = q_terrain - C @ du
         self.last_part_force = wrench[:, :3]
-        return q_terrain[:3], q_terrain[3:6], q_terrain[6:]
+        return q_terrain
 
     def _newton(self, du, C, T, q_other):
         """The implicit step solved in the law itself, where its linearisation fails (module doc):
@@ -289,15 +338,15 @@ class CoupledCraft:
 
     def step(self, n_intervals: int = 1) -> None:
         """Advance ``n_intervals`` coupling intervals."""
+        k = len(self.inertia.rotors)
         for _ in range(n_intervals):
-            t0 = self.state.time_s
-            motor = np.asarray(self.motor_torque(t0, self.state.phi, self.state.phidot), float)
-            q_external = (np.zeros(6 + len(motor)) if self.external_load is None
+            motor = np.asarray(self.motor_torque(self.state.time_s, self.state.phi, self.state.phidot), float)
+            q_external = (np.zeros(6 + k) if self.external_load is None
                           else np.asarray(self.external_load(self.state, self.inertia), float))
-            force, torque, rotor = self._terrain_load(motor, q_external)
-            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, force + q_external[:3],
-                                 torque + q_external[3:6], rotor + q_external[6:], motor, self.terrain.gravity)
-            self.last_wrench = np.concatenate([force, torque])
-            self.last_rotor_torque = rotor
+            q = self._terrain_load(motor, q_external)
+            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, q[:3] + q_external[:3],
+                                 q[3:6] + q_external[3:6], q[6:] + q_external[6:], motor, self._gravity)
+            self.last_wrench = q[:6]
+            self.last_rotor_torque = q[6:]
             self.last_motor_torque = motor
             self._place_meshes()

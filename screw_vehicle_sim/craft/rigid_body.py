@@ -108,15 +108,22 @@ def _axes_world(R, inertia: CraftInertia) -> np.ndarray:
 @njit(cache=True)
 def free_inertia(q, inertia_body, axes_body, J, JG):
     """(I_w - sum c_k J_k a_k a_k^T, the world axes a (k, 3)): the inertia that omega sees once
-    the rotor momenta are given."""
+    the rotor momenta are given. (Written out: numpy's products of 3 x 3 matrices call BLAS, whose
+    call costs more than the product, several times an interval.)"""
     R = rotation_matrix(q)
     k = axes_body.shape[0]
     a = np.zeros((k, 3))
     for j in range(k):
         for r in range(3):
             a[j, r] = R[r, 0] * axes_body[j, 0] + R[r, 1] * axes_body[j, 1] + R[r, 2] * axes_body[j, 2]
-    RI = R @ inertia_body
-    free = RI @ R.T
+    RI = np.zeros((3, 3))
+    for r in range(3):
+        for t in range(3):
+            RI[r, t] = R[r, 0] * inertia_body[0, t] + R[r, 1] * inertia_body[1, t] + R[r, 2] * inertia_body[2, t]
+    free = np.zeros((3, 3))
+    for r in range(3):
+        for t in range(3):
+            free[r, t] = RI[r, 0] * R[t, 0] + RI[r, 1] * R[t, 1] + RI[r, 2] * R[t, 2]
     for j in range(k):
         c = J[j] * J[j] / JG[j]
         for r in range(3):
@@ -126,14 +133,34 @@ def free_inertia(q, inertia_body, axes_body, J, JG):
 
 
 @njit(cache=True)
+def solve3(A, b):
+    """x of A x = b for a 3 x 3 matrix (Cramer's rule: the free inertia is symmetric positive
+    definite and well conditioned; LAPACK's call costs ten times the solve)."""
+    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
+    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
+    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
+    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
+    x = np.empty(3)
+    x[0] = (b[0] * c00 + b[1] * (A[0, 2] * A[2, 1] - A[0, 1] * A[2, 2])
+            + b[2] * (A[0, 1] * A[1, 2] - A[0, 2] * A[1, 1])) / det
+    x[1] = (b[0] * c01 + b[1] * (A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0])
+            + b[2] * (A[0, 2] * A[1, 0] - A[0, 0] * A[1, 2])) / det
+    x[2] = (b[0] * c02 + b[1] * (A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1])
+            + b[2] * (A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])) / det
+    return x
+
+
+@njit(cache=True)
 def velocities(q, H, s, inertia_body, axes_body, J, JG):
     """(omega (3,), phidot (k,)) from the momenta (module doc)."""
     free, a = free_inertia(q, inertia_body, axes_body, J, JG)
     rhs = H.copy()
     for j in range(a.shape[0]):
         rhs -= (J[j] * s[j] / JG[j]) * a[j]
-    omega = np.linalg.solve(free, rhs)
-    phidot = (s - J * (a @ omega)) / JG
+    omega = solve3(free, rhs)
+    phidot = np.empty(a.shape[0])
+    for j in range(a.shape[0]):
+        phidot[j] = (s[j] - J[j] * (a[j, 0] * omega[0] + a[j, 1] * omega[1] + a[j, 2] * omega[2])) / JG[j]
     return omega, phidot
 
 
@@ -197,26 +224,45 @@ def frames(x, q, v, omega, phi, phidot, rotor_of, offset, orientation, axes_body
     R = rotation_matrix(q)
     pos, quat = np.empty((n, 3)), np.empty((n, 4))
     vel, ang = np.empty((n, 3)), np.empty((n, 3))
+    fx, fv, fw = np.empty(3), np.empty(3), np.empty(3)
     for i in range(n):
         k = rotor_of[i]
-        if k < 0:
-            fx, fq, fv, fw = x, q, v, omega
-        else:
-            arm = R @ joints_body[k]
-            fx = x + arm
-            fv = v + np.cross(omega, arm)
+        fx[:], fv[:], fw[:] = x, v, omega
+        fq = q
+        if k >= 0:
+            arm = _mat_vec(R, joints_body[k])
+            fx += arm
+            fv += _cross(omega, arm)
             half = 0.5 * phi[k]
             spin = np.empty(4)
             spin[0] = np.cos(half)
             spin[1:] = np.sin(half) * axes_body[k]
             fq = quat_product(q, spin)
-            fw = omega + phidot[k] * (R @ axes_body[k])
-        arm = rotation_matrix(fq) @ offset[i]
+            fw += phidot[k] * _mat_vec(R, axes_body[k])
+        arm = _mat_vec(rotation_matrix(fq), offset[i])
         pos[i] = fx + arm
         quat[i] = quat_product(fq, orientation[i])
-        vel[i] = fv + np.cross(fw, arm)
+        vel[i] = fv + _cross(fw, arm)
         ang[i] = fw
     return pos, quat, vel, ang
+
+
+@njit(cache=True, inline="always")
+def _mat_vec(R, u):
+    """R u of a 3 x 3 matrix (numpy's product calls BLAS, whose call costs more than the product)."""
+    out = np.empty(3)
+    for r in range(3):
+        out[r] = R[r, 0] * u[0] + R[r, 1] * u[1] + R[r, 2] * u[2]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _cross(a, b):
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
 
 
 def frame_poses(state: CraftState, inertia: CraftInertia, rotor_of, offset, orientation):
