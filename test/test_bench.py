@@ -59,6 +59,24 @@ def test_bench_rest_prints_one_line_per_screw_with_each_drop(capsys):
             assert abs(float(f_w) - 1.0) < 0.02
 
 
+def test_bench_settings_sets_each_case_at_run_rfts_settings_beside_the_fast_ones(capsys):
+    """``bench settings``: a line per case with its velocity and power at run_rft's settings and
+    at run_rft_fast's (8 ms, the damping every 16th, single precision), then the range; the
+    craft drives the same within 2 % (docs/rft.md "Speed": within 1 % over all 18 cases)."""
+    bench.main(["settings", "--cases", "P6:60:earth", "P8:30:moon", "--interval-s", "0.008", "--jacobian-every", "16",
+                "--single-precision"])
+    out = capsys.readouterr().out.splitlines()
+    assert "reference: interval_s=0.002 jacobian_every=4 single_precision=False" in out[0]
+    assert "given: interval_s=0.008 jacobian_every=16 single_precision=True" in out[0]
+    cases = [ln for ln in out if ln.startswith("case=")]
+    assert [re.search(r"case=(\S+)", ln).group(1) for ln in cases] == ["P6:60:earth", "P8:30:moon"]
+    for ln in cases:
+        change = float(re.search(r"velocity_mm_s=[0-9.]+/[0-9.]+ \(([-+0-9.]+) %\)", ln).group(1))
+        assert abs(change) < 2.0, ln
+        assert all(float(f) > 0.0 for f in re.search(r"real_time_factor=([0-9.e+]+)/([0-9.e+]+)", ln).groups())
+    assert any(ln.startswith("earth: cases=1 ") for ln in out) and any(ln.startswith("low gravity: cases=1 ") for ln in out)
+
+
 def test_bench_node_runs_the_node_on_rft_for_the_simulated_time_asked(capsys):
     """``bench node``: the node, commanded, steps the RFT craft through the simulated time asked
     and reports its rate."""

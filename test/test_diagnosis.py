@@ -296,14 +296,14 @@ def test_null_twin_accepts_nothing(lab):
 
 def test_a_confounded_pair_is_flagged_with_the_condition_that_tells_them_apart(lab):
     # a gearbox ratio 4 % above the catalogue's and a lower grain drag both slow the craft and
-    # cut its power alike on this grid (fingerprint cos -0.95). Under this noise draw the grain
-    # drag's fit ends 12.5 below the gear ratio's in chi2, and 12 below the truth's own: the
-    # three trials' noise lies along the part of its fingerprint the gear ratio lacks. Read
-    # against 9 alone that gap once made the workflow pick and accept the grain drag; in units
-    # of the better fit's chi2_red (2.08: the noise estimated from three trials) it is within
-    # 3 sigma, so the pair is flagged and neither accepted (docs/diagnosis.md). (At 8 % the
-    # misfit is 2000: the 5 % of it the two fingerprints do not share tells them apart.)
-    steps = twin_experiment(lab.model, {"gear_ratio_error": {"ratio_scale": 1.04}}, lab.predictor).steps
+    # cut its power alike on this grid (fingerprint cos -0.95). Under noise draw 7 the gear
+    # ratio's fit ends 11.9 below the grain drag's in chi2 (31.5 against 43.4): read against 9
+    # alone that gap would pick one of the two (under another draw, 1 of an earlier build, it
+    # picked the wrong one); in units of the better fit's chi2_red (1.85: the noise estimated
+    # from three trials) it is within 3 sigma, so the pair is flagged and neither accepted
+    # (docs/diagnosis.md). (At 8 % the misfit is 2000: the 5 % of it the two fingerprints do not
+    # share tells them apart.)
+    steps = twin_experiment(lab.model, {"gear_ratio_error": {"ratio_scale": 1.04}}, lab.predictor, seed=7).steps
     d = steps[0].diagnosis
     pairs = [set(e["pair"]) for e in d.confounded]
     assert {"gear_ratio_error", "grain_shape"} in pairs, d.confounded

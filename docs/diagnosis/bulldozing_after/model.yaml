@@ -13,7 +13,7 @@ mocap:
   seed: 0
 effects:
   bulldozing:
-    drag_coefficient: 54.62342473750298
+    drag_coefficient: 55.0
 plugins:
 - test.effect_plugins:Bulldozing
 seeds: 1
