@@ -4,7 +4,10 @@
 # the moon and Ceres; power -0.7 .. +5.3 % at Earth; some 40 x real time on one core against
 # 5.5 x (python -m screw_vehicle_sim.bench settings --interval-s 0.008 --jacobian-every 16
 # --single-precision; docs/rft.md "Speed"). For sweeps and quick looks; the figures in the docs
-# are run_rft's. Single precision reproduces a run's figures to some 1e-7 between processes.
+# are run_rft's. Single precision reproduces a run's figures to some 1e-7 between processes. The
+# ROS node runs on it too (sim_node run_config:=run_rft_fast; bench node: 5.3 x real time against
+# run_rft's 3.3 x), its publishers firing on the 8 ms steps: the 120 Hz camera's frames fall up
+# to one step off a regular 120 Hz clock, their stamps the true capture times.
 materials_file: materials
 terrain: rft
 rft_file: rft_coarse
