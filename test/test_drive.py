@@ -218,8 +218,9 @@ def test_bad_params_name_field_and_range():
         validate(DriveParams, {"motor": {"rated_v": -12.0}})
     with pytest.raises(ConfigError, match=r"stall_torque_nm: .* gearbox efficiency of 1\.[0-9]+, outside \(0, 1\]"):
         validate(GearmotorParams, {"stall_torque_nm": 4.0})
-    with pytest.raises(ConfigError, match=r"dt_s: must be a finite number > 0"):
-        step(P, new_state(P), float("nan"), 0.0, 0.0)
+    for dt_s in (float("nan"), 0.0, 1e-12):  # under the firmware clock's nanosecond
+        with pytest.raises(ConfigError, match=r"dt_s: must be a finite number >= 1e-9 s"):
+            step(P, new_state(P), dt_s, 0.0, 0.0)
 
 
 def test_a_current_limit_caps_the_stall_torque_on_the_datasheet_line():

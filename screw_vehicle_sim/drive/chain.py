@@ -144,8 +144,8 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     firmware's 33 ms clock, not the step's, sets the windows its PID counts ticks over (run at
     the next step's start, a frame would count 40 ms of ticks every sixth frame at 8 ms steps, a
     21 % error in the speed it regulates); the voltage it sets acts from then on."""
-    if not (math.isfinite(dt_s) and dt_s > 0.0):
-        raise ConfigError(f"dt_s: must be a finite number > 0 s (got {dt_s!r})")
+    if not (math.isfinite(dt_s) and dt_s >= 1e-9):  # the firmware's clock counts nanoseconds
+        raise ConfigError(f"dt_s: must be a finite number >= 1e-9 s (got {dt_s!r})")
     state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
     state.joint_angle_rad = joint_angle_rad
     _firmware_tick(params, state)
