@@ -21,8 +21,7 @@ from __future__ import annotations
 import logging
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -31,7 +30,7 @@ from .craft.coupling import CoupledCraft, ExternalLoad, dem_terrain, part_pose
 from .craft.drives import CraftDrives
 from .craft.rigid_body import initial_state
 from .dem.bed import BedParams, SettledBed, prepare_bed
-from .dem.integrate import place_elements, quat_matrix
+from .dem.integrate import place_elements, quat_matrix, rotation_matrix
 from .dem.moving_window import MovingWindow
 from .dem.params import gravity_vector, material_table
 from .dem.simulation import DemSimulation, resolve_timestep
@@ -43,14 +42,17 @@ from .terrain.rft import RftTerrain
 
 log = logging.getLogger(__name__)
 
+# the columns of an array of ``DriveSample`` rows that ``CraftSimulation.sample`` reads
+_ANGLE, _RPM, _TORQUE, _CURRENT, _POWER, _TICKS = (
+    DriveSample._fields.index(name) for name in ("screw_angle_rad", "screw_rpm", "joint_torque_nm", "current_a",
+                                                 "mech_power_w", "encoder_ticks"))
 STAND_STEP_S = 1.0e-3  # the stand's joint integration step (the PID frame is 33 ms)
 ExternalLoadOf = Callable[[CraftModel], "ExternalLoad | None"]  # the craft's model -> its external load
 
 
-@dataclass(frozen=True)
-class CraftSample:
+class CraftSample(NamedTuple):
     """The craft after a step. World frame, SI; per-screw arrays are (2,) = (left, right) in
-    the forward sense (module doc)."""
+    the forward sense (module doc). (A named tuple, as ``DriveSample``: one is made every step.)"""
 
     time_s: float
     position_m: np.ndarray  # centre of mass
@@ -132,17 +134,16 @@ class CraftSimulation(ABC):
             zeros = np.zeros(len(self.signs))
             angle = rpm = torque = current = power = zeros
             ticks = np.zeros(len(self.signs), np.int64)
-        else:  # (one array of the samples' figures, a column each: the recording's cost every interval)
-            signed = self.signs[:, None] * np.array([(d.screw_angle_rad, d.screw_rpm, d.joint_torque_nm)
-                                                     for d in drive])
-            angle, rpm, torque = signed.T
-            current = np.abs([d.current_a for d in drive])
-            power = np.array([d.mech_power_w for d in drive])
-            ticks = self.signs.astype(np.int64) * np.array([d.encoder_ticks for d in drive], np.int64)
-        markers = self.model.markers_m @ quat_matrix(q).T + x
+        else:  # (one array of the samples' figures, a row a screw: the recording's cost every interval)
+            rows = np.array(drive, float)
+            signs = self.signs
+            angle, rpm, torque = signs * rows[:, _ANGLE], signs * rows[:, _RPM], signs * rows[:, _TORQUE]
+            current, power = np.abs(rows[:, _CURRENT]), rows[:, _POWER]
+            ticks = signs.astype(np.int64) * rows[:, _TICKS].astype(np.int64)
+        markers = self.model.markers_m @ rotation_matrix(q).T + x
         setpoint = self.signs * np.array([st.rpm_setpoint for st in self.drives.states])
-        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, angle.copy(), rpm.copy(),
-                           torque.copy(), current, power, ticks, setpoint, self.n_particles)
+        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, angle, rpm,
+                           torque, current, power, ticks, setpoint, self.n_particles)
 
     @property
     def n_particles(self) -> int:
@@ -320,7 +321,7 @@ class RftSimulation(CoupledSimulation):
         self._advance(f"rft.interval_s (now {self.config.rft.interval_s})")
 
     def terrain_counters(self) -> dict:
-        return dict(n_submerged_triangles=int(self.craft.terrain.n_submerged.sum()))
+        return dict(n_submerged_triangles=sum(self.craft.terrain.n_submerged.tolist()))
 
     def run_info(self) -> dict:
         return dict(terrain="rft", rft=self.config.rft.model_dump(mode="json"),

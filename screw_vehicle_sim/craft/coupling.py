@@ -29,7 +29,7 @@ from typing import Callable, Protocol
 import numpy as np
 from numba import njit
 
-from ..dem.integrate import rotation_matrix
+from ..dem.integrate import mat_vec3, rotation_matrix
 from ..dem.mesh import MeshBody, MeshGeometry
 from ..dem.simulation import DemSimulation
 from . import rigid_body as rb
@@ -66,7 +66,9 @@ class PartFrames:
 
     def poses(self, state: rb.CraftState, inertia: rb.CraftInertia):
         """World (positions, orientations, velocities, angular velocities) of the parts' mesh frames."""
-        return rb.frame_poses(state, inertia, self.rotor_of, self.offset_m, self.orientation)
+        ia = inertia.arrays
+        return rb.frames(state.x, state.q, state.v, state.omega, state.phi, state.phidot, self.rotor_of, self.offset_m,
+                         self.orientation, ia.axes_body, ia.joints_body)
 
 
 def part_pose(part: CraftPart, state: rb.CraftState, inertia: rb.CraftInertia):
@@ -92,10 +94,9 @@ def generalised_forces(wrench, arms, R, rotor_of, axes_body):
         q[4] += wrench[i, 4] + rz * fx - rx * fz
         q[5] += wrench[i, 5] + rx * fy - ry * fx
         r = rotor_of[i]
-        if r >= 0:
-            for j in range(3):  # the torque along the world axis R a_r
-                q[6 + r] += wrench[i, 3 + j] * (R[j, 0] * axes_body[r, 0] + R[j, 1] * axes_body[r, 1]
-                                                + R[j, 2] * axes_body[r, 2])
+        if r >= 0:  # the torque along the world axis R a_r
+            axis = mat_vec3(R, axes_body[r])
+            q[6 + r] += wrench[i, 3] * axis[0] + wrench[i, 4] * axis[1] + wrench[i, 5] * axis[2]
     return q
 
 
@@ -117,9 +118,31 @@ def twist_maps(positions, x, q, rotor_of, axes_body):
         T[i, 2, 3], T[i, 2, 4] = ry, -rx
         r = rotor_of[i]
         if r >= 0:
-            for a in range(3):
-                T[i, 3 + a, 6 + r] = R[a, 0] * axes_body[r, 0] + R[a, 1] * axes_body[r, 1] + R[a, 2] * axes_body[r, 2]
+            T[i, 3:6, 6 + r] = mat_vec3(R, axes_body[r])
     return T
+
+
+@njit(cache=True)
+def generalised_damping(T, D):
+    """(6 + k, 6 + k): the meshes' damping matrices ``D`` (n, 6, 6) in the generalised velocities,
+    sum over meshes of T_i^T D_i T_i (``T``: ``twist_maps``)."""
+    n, m = T.shape[0], T.shape[2]
+    C = np.zeros((m, m))
+    DT = np.empty((6, m))
+    for i in range(n):
+        for a in range(6):
+            for j in range(m):
+                acc = 0.0
+                for b in range(6):
+                    acc += D[i, a, b] * T[i, b, j]
+                DT[a, j] = acc
+        for r in range(m):
+            for j in range(m):
+                acc = 0.0
+                for a in range(6):
+                    acc += T[i, a, r] * DT[a, j]
+                C[r, j] += acc
+    return C
 
 
 @njit(cache=True)
@@ -152,15 +175,34 @@ def implicit_load(wrench, positions, x, q, rotor_of, axes_body, C, A_inv, T, h, 
     return implicit, du, twist_change, q_other
 
 
+@dataclass(frozen=True)
+class MeshPlacement:
+    """Where the coupling put the craft's meshes for an interval, as arrays (world, SI): positions
+    (n, 3), orientations (n, 4; w, x, y, z), velocities at those positions (n, 3) and angular
+    velocities (n, 3), the same as each ``MeshBody``'s attributes. (A terrain that reads them from
+    here builds no arrays from the meshes every interval.)"""
+
+    position: np.ndarray
+    orientation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+    def twists(self) -> np.ndarray:
+        """(n, 6): velocity, angular velocity."""
+        return np.concatenate((self.velocity, self.angular_velocity), axis=1)
+
+
 @dataclass
 class TerrainLoad:
     """A terrain's answer for one interval: the mean force and torque (n, 6) on every mesh,
-    torque about the mesh's position when ``advance`` returns (the DEM moves its kinematic meshes
-    through the interval; RFT does not move them), and optionally its damping
-    matrix -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular velocity);
-    ``damping_fresh`` is False when the terrain hands back the matrix of an earlier interval."""
+    torque about ``positions_m`` (n, 3), where the meshes are when ``advance`` returns (the DEM
+    moves its kinematic meshes through the interval; RFT does not move them), and optionally its
+    damping matrix -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular
+    velocity); ``damping_fresh`` is False when the terrain hands back the matrix of an earlier
+    interval."""
 
     wrench: np.ndarray
+    positions_m: np.ndarray
     damping: np.ndarray | None = None
     damping_fresh: bool = True
 
@@ -169,13 +211,13 @@ class Terrain(Protocol):
     """What the coupling needs of a terrain. A terrain that returns a damping matrix may also
     offer the Newton iteration of the implicit step (``RftTerrain``): ``newton_iterations`` > 0,
     ``newton_tolerance_m_s``, ``linearisation_fails(meshes, twist_change)`` and
-    ``loads(meshes, with_jacobian, twists)`` at trial twists."""
+    ``loads_at(placement, with_jacobian, twists)`` at trial twists."""
 
     interval_s: float  # the coupling interval [s]
     gravity: np.ndarray  # (3,) [m/s^2]
 
-    def advance(self, meshes: list[MeshBody]) -> TerrainLoad:
-        """Advance one interval."""
+    def advance(self, meshes: list[MeshBody], placement: MeshPlacement) -> TerrainLoad:
+        """Advance one interval from the meshes at ``placement``."""
 
 
 class DemTerrain:
@@ -189,13 +231,13 @@ class DemTerrain:
         self.interval_s = coupling_steps * dem.dt
         self.gravity = dem.gravity
 
-    def advance(self, meshes):
-        self.dem.step(self.coupling_steps)
+    def advance(self, meshes, placement):
+        self.dem.step(self.coupling_steps)  # (the DEM reads the meshes' poses from the meshes)
         # torques about the positions the meshes have moved to: sum (T_k + p_k x F_k) - p_end x sum F_k
         total = self.dem.mesh_wrench_sum.copy()
-        end = self.dem.mesh_pos
+        end = self.dem.mesh_pos.copy()
         total[:, 3:] -= np.cross(end, total[:, :3])
-        return TerrainLoad(total / self.coupling_steps)
+        return TerrainLoad(total / self.coupling_steps, end)
 
 
 def dem_terrain(dem_factory: Callable[[list[MeshBody]], DemSimulation], coupling_steps: int = 10):
@@ -246,66 +288,62 @@ class CoupledCraft:
         return self.terrain.interval_s
 
     def _place_meshes(self):
+        self.placement = MeshPlacement(*self.frames.poses(self.state, self.inertia))
         # rows of arrays made anew each interval: no mesh shares its pose arrays with another
-        for mesh, *pose in zip(self.meshes, *self.frames.poses(self.state, self.inertia)):
+        for mesh, *pose in zip(self.meshes, self.placement.position, self.placement.orientation,
+                               self.placement.velocity, self.placement.angular_velocity):
             mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = pose
 
-    def _mesh_positions(self) -> np.ndarray:
-        """(n_parts, 3) the meshes' positions now (a terrain that moves its meshes through the
-        interval, the DEM, returns their wrenches about where it left them)."""
-        return np.array([m.position for m in self.meshes], float).reshape(-1, 3)
+    def _twist_maps(self, positions) -> np.ndarray:
+        """(n_parts, 6, 6 + k): ``twist_maps`` of the meshes at ``positions`` (n_parts, 3)."""
+        return twist_maps(positions, self.state.x, self.state.q, self.frames.rotor_of, self.inertia.arrays.axes_body)
 
-    def _twist_maps(self) -> np.ndarray:
-        """(n_parts, 6, 6 + k): ``twist_maps`` of the meshes where they are now."""
-        return twist_maps(self._mesh_positions(), self.state.x, self.state.q, self.frames.rotor_of,
-                          self.inertia.arrays.axes_body)
-
-    def _generalised(self, wrench) -> np.ndarray:
-        """(6 + k,) generalised forces of per-mesh wrenches (``generalised_forces``)."""
-        return generalised_forces(np.asarray(wrench, float), self._mesh_positions() - self.state.x,
+    def _generalised(self, wrench, positions) -> np.ndarray:
+        """(6 + k,) generalised forces of per-mesh wrenches about ``positions`` (``generalised_forces``)."""
+        return generalised_forces(np.asarray(wrench, float), positions - self.state.x,
                                   rotation_matrix(self.state.q), self.frames.rotor_of, self.inertia.arrays.axes_body)
 
     def _terrain_load(self, motor, q_external):
         """One terrain interval: the generalised forces (6 + k,) of the terrain on the craft (the
         mean of the interval; made linearly implicit where the terrain gives a damping matrix, and
         solved by Newton where that linearisation fails; module doc)."""
-        load = self.terrain.advance(self.meshes)
-        wrench = load.wrench
+        load = self.terrain.advance(self.meshes, self.placement)
+        wrench, positions = load.wrench, load.positions_m
         if load.damping is None:
-            q_terrain = self._generalised(wrench)
+            q_terrain = self._generalised(wrench, positions)
         else:
             if load.damping_fresh or self._implicit is None:
-                T = self._twist_maps()
-                C = np.einsum("nai,nab,nbj->ij", T, load.damping, T)
+                T = self._twist_maps(positions)
+                C = generalised_damping(T, load.damping)
                 M = rb.mass_matrix(self.state, self.inertia)
                 self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C), T
             C, A_inv, T = self._implicit
             # the twist maps of the damping's interval judge the step (they change slowly); the
             # iteration takes them anew
             q_terrain, du, twist_change, q_other = implicit_load(
-                wrench, self._mesh_positions(), self.state.x, self.state.q, self.frames.rotor_of,
+                wrench, positions, self.state.x, self.state.q, self.frames.rotor_of,
                 self.inertia.arrays.axes_body, C, A_inv, T, self.terrain.interval_s, self.inertia.mass_kg,
                 self._gravity, motor, q_external)
             if self._newton_iterations > 0 and self.terrain.linearisation_fails(self.meshes, twist_change):
-                wrench, q_terrain = self._newton(du, C, self._twist_maps(), q_other)
+                wrench, q_terrain = self._newton(du, C, self._twist_maps(positions), positions, q_other)
                 self._implicit = None  # the terrain's damping matrix may be the iteration's now
         self.last_part_force = wrench[:, :3]
         return q_terrain
 
-    def _newton(self, du, C, T, q_other):
+    def _newton(self, du, C, T, positions, q_other):
         """The implicit step solved in the law itself, where its linearisation fails (module doc):
         M du = h (Q(u + du) + q_other) by Newton from the linearly implicit ``du``, with that step's
         damping matrix ``C`` as long as full steps lower the residual (as a velocity, M^-1 R), else
-        halving the step and taking the terrain's damping at the iterate; returns the meshes'
-        wrenches and Q at the solution."""
+        halving the step and taking the terrain's damping at the iterate (``T``: the twist maps of
+        the meshes at ``positions``); returns the meshes' wrenches and Q at the solution."""
         h = self.terrain.interval_s
         tolerance = self.terrain.newton_tolerance_m_s
         M = rb.mass_matrix(self.state, self.inertia)
-        twist_now = np.array([np.concatenate([m.velocity, m.angular_velocity]) for m in self.meshes])
+        twist_now = self.placement.twists()
 
         def residual(du, with_jacobian):
-            wrench, damping = self.terrain.loads(self.meshes, with_jacobian, twists=twist_now + T @ du)
-            q = self._generalised(wrench)
+            wrench, damping = self.terrain.loads_at(self.placement, with_jacobian, twists=twist_now + T @ du)
+            q = self._generalised(wrench, positions)
             r = M @ du - h * (q + q_other)
             return wrench, damping, q, r, float(np.linalg.norm(np.linalg.solve(M, r)))
 
@@ -331,7 +369,7 @@ class CoupledCraft:
             if (accepted is None or halvings > 0) and error >= tolerance:
                 # the damping matrix no longer describes the law here: take it at this iterate
                 wrench, damping, q, r, error = residual(du, True)
-                C = np.einsum("nai,nab,nbj->ij", T, damping, T)
+                C = generalised_damping(T, damping)
                 fresh = True
         self.newton_intervals += 1
         return wrench, q
@@ -344,8 +382,9 @@ class CoupledCraft:
             q_external = (np.zeros(6 + k) if self.external_load is None
                           else np.asarray(self.external_load(self.state, self.inertia), float))
             q = self._terrain_load(motor, q_external)
-            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, q[:3] + q_external[:3],
-                                 q[3:6] + q_external[3:6], q[6:] + q_external[6:], motor, self._gravity)
+            total = q + q_external
+            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, total[:3], total[3:6], total[6:],
+                                 motor, self._gravity)
             self.last_wrench = q[:6]
             self.last_rotor_torque = q[6:]
             self.last_motor_torque = motor

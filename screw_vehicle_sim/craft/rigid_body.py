@@ -33,7 +33,7 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from ..dem.integrate import quat_advance, quat_matrix, quat_product, rotation_matrix
+from ..dem.integrate import cross3, mat_vec3, quat_advance, quat_matrix, quat_product, rotation_matrix
 
 
 @dataclass(frozen=True)
@@ -114,8 +114,7 @@ def free_inertia(q, inertia_body, axes_body, J, JG):
     k = axes_body.shape[0]
     a = np.zeros((k, 3))
     for j in range(k):
-        for r in range(3):
-            a[j, r] = R[r, 0] * axes_body[j, 0] + R[r, 1] * axes_body[j, 1] + R[r, 2] * axes_body[j, 2]
+        a[j] = mat_vec3(R, axes_body[j])
     RI = np.zeros((3, 3))
     for r in range(3):
         for t in range(3):
@@ -230,39 +229,21 @@ def frames(x, q, v, omega, phi, phidot, rotor_of, offset, orientation, axes_body
         fx[:], fv[:], fw[:] = x, v, omega
         fq = q
         if k >= 0:
-            arm = _mat_vec(R, joints_body[k])
+            arm = mat_vec3(R, joints_body[k])
             fx += arm
-            fv += _cross(omega, arm)
+            fv += cross3(omega, arm)
             half = 0.5 * phi[k]
             spin = np.empty(4)
             spin[0] = np.cos(half)
             spin[1:] = np.sin(half) * axes_body[k]
             fq = quat_product(q, spin)
-            fw += phidot[k] * _mat_vec(R, axes_body[k])
-        arm = _mat_vec(rotation_matrix(fq), offset[i])
+            fw += phidot[k] * mat_vec3(R, axes_body[k])
+        arm = mat_vec3(rotation_matrix(fq), offset[i])
         pos[i] = fx + arm
         quat[i] = quat_product(fq, orientation[i])
-        vel[i] = fv + _cross(fw, arm)
+        vel[i] = fv + cross3(fw, arm)
         ang[i] = fw
     return pos, quat, vel, ang
-
-
-@njit(cache=True, inline="always")
-def _mat_vec(R, u):
-    """R u of a 3 x 3 matrix (numpy's product calls BLAS, whose call costs more than the product)."""
-    out = np.empty(3)
-    for r in range(3):
-        out[r] = R[r, 0] * u[0] + R[r, 1] * u[1] + R[r, 2] * u[2]
-    return out
-
-
-@njit(cache=True, inline="always")
-def _cross(a, b):
-    out = np.empty(3)
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-    return out
 
 
 def frame_poses(state: CraftState, inertia: CraftInertia, rotor_of, offset, orientation):

@@ -198,11 +198,24 @@ def matrix_quaternion(R) -> np.ndarray:
     return q if q[0] >= 0.0 else -q
 
 
+@njit(cache=True, inline="always")
+def mat_vec3(R, u) -> np.ndarray:
+    """R u of a 3 x 3 matrix and a 3-vector, in the kernels (numpy's product calls BLAS, whose
+    call costs more than the product)."""
+    out = np.empty(3)
+    for r in range(3):
+        out[r] = R[r, 0] * u[0] + R[r, 1] * u[1] + R[r, 2] * u[2]
+    return out
+
+
+@njit(cache=True, inline="always")
 def cross3(a, b) -> np.ndarray:
-    """a x b of two 3-vectors (numpy's cross costs ~50 us a call in the per-interval craft code)."""
-    a0, a1, a2 = a
-    b0, b1, b2 = b
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    """a x b of two 3-vectors, in the kernels."""
+    out = np.empty(3)
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+    return out
 
 
 @njit(cache=True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from pydantic import Field
 
@@ -20,7 +21,7 @@ from ..errors import ConfigError
 from .encoder import EncoderState
 from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame,
                        motor_speeds_command, pwm_to_power, update_pid)
-from .motor import GearmotorParams, motor_constants, motor_torque_nm, reflected_inertia_kg_m2
+from .motor import GearmotorParams, motor_torque_nm, reflected_inertia_kg_m2
 from .sabertooth import (SabertoothParams, clamp_power, duty, motor_packet, parse_packet, power_to_voltage,
                          signed_power)
 
@@ -56,10 +57,10 @@ class DriveState:
     rpm_setpoint: float = 0.0
 
 
-@dataclass(frozen=True)
-class DriveSample:
+class DriveSample(NamedTuple):
     """What is recorded per screw per step: the joint and the encoder at the step's start, the
-    motor's current, torque, power and voltage as means over the step."""
+    motor's current, torque, power and voltage as means over the step. (A named tuple: made
+    every step for every screw: a third of a frozen dataclass's cost.)"""
 
     time_s: float
     screw_angle_rad: float
@@ -153,7 +154,7 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     end_ns = start_ns + round(dt_s * 1e9)
     drv = params.driver
     # the bus sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series
-    c = motor_constants(params.motor)
+    c = params.motor.constants
     # The torque is held over the step: below the motor speed that kinetic friction, back-driven
     # through the gearbox (1 / efficiency), takes from the rotor's own inertia in one step, held
     # friction would reverse the joint and leave it hunting about zero (0.02 rad/s at 2 ms), so it

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property
 
 from pydantic import Field, model_validator
 
@@ -73,6 +73,12 @@ class GearmotorParams(Params):
     def no_load_rad_s(self) -> float:
         return self.no_load_rpm * 2.0 * math.pi / 60.0
 
+    @cached_property
+    def constants(self) -> "MotorConstants":
+        """``motor_constants`` of these figures, computed once (the drive chain reads them every
+        step; a cache keyed on the model would hash and compare its fields every time)."""
+        return motor_constants(self)
+
 
 @dataclass(frozen=True)
 class MotorConstants:
@@ -96,7 +102,6 @@ def _implied_efficiency(p: GearmotorParams) -> float:
     return p.stall_torque_nm / (p.gear_ratio * k * (p.stall_current_a - p.no_load_current_a))
 
 
-@lru_cache(maxsize=64)
 def motor_constants(p: GearmotorParams) -> MotorConstants:
     """R = V/I_stall; k_e from the no-load point; k_t = k_e; eta so that the stall torque matches."""
     k = _back_emf_constant(p)

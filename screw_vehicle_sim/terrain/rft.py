@@ -54,7 +54,7 @@ from numba import njit
 from pydantic import Field
 
 from ..config import Params
-from ..craft.coupling import TerrainLoad
+from ..craft.coupling import MeshPlacement, TerrainLoad
 from ..dem.integrate import quat_matrix, rotation_matrix
 
 # Li, Zhang & Goldman (2013) generic coefficients, normalised so alpha_z(0, pi/2) = 1
@@ -492,7 +492,7 @@ class RftTerrain:
         self._rows_xyz = [(np.ascontiguousarray(e.centroid_m.T), np.ascontiguousarray(e.normal.T), e.area_m2)
                           for e in self.elements]
         # and all meshes' in one set of arrays (mesh k in columns rows[k]:rows[k + 1]), in double
-        # and in single precision, with the poses and twists of the last ``loads``: the wrench
+        # and in single precision, with the poses and twists of the last ``loads_at``: the wrench
         # between the damping's refreshes and ``linearisation_fails`` are one kernel call each
         counts = [len(e.area_m2) for e in self.elements]
         # (unsigned: numba checks a signed index for wraparound on every read, which keeps LLVM
@@ -513,54 +513,65 @@ class RftTerrain:
         self.newton_iterations = params.newton_iterations
         self.newton_tolerance_m_s = 0.25 * params.regularization_speed(self.g)
         self._damping = np.zeros((len(meshes), 6, 6))
+        self._damping_view = self._read_only(self._damping)  # what ``loads_at`` hands out
+        p = params
+        self._consts = (p.surface_z_m, p.bulk_density_kg_m3 * self.g, p.penetration_coefficient, p.drag_factor,
+                        p.friction, p.lateral_pressure_k, p.regularization_speed(self.g), p.leading_ramp,
+                        p.inertial_coefficient * p.bulk_density_kg_m3)
+        single = params.single_precision
+        self._wrench_arrays = self._all_xyz32 if single else self._all_xyz
+        self._damping_arrays = (self._rows_xyz32, self._scratch32) if single else (self._rows_xyz, self._scratch)
         self._calls = 0  # intervals advanced
-        self.wall_s = 0.0  # spent in ``loads`` (the benchmark's terrain share)
+        self.wall_s = 0.0  # spent in ``loads_at`` (the benchmark's terrain share)
 
-    def _constants(self):
-        p = self.params
-        return (p.surface_z_m, p.bulk_density_kg_m3 * self.g, p.penetration_coefficient, p.drag_factor,
-                p.friction, p.lateral_pressure_k, p.regularization_speed(self.g), p.leading_ramp,
-                p.inertial_coefficient * p.bulk_density_kg_m3)
+    @staticmethod
+    def _read_only(a: np.ndarray) -> np.ndarray:
+        view = a.view()
+        view.flags.writeable = False
+        return view
 
     def loads(self, meshes, with_jacobian: bool = True, twists=None) -> tuple[np.ndarray, np.ndarray]:
-        """Wrench (n, 6) about each mesh's position now, and the damping matrices (n, 6, 6):
-        computed now if ``with_jacobian`` (three more traction evaluations per triangle), else
-        the last ones computed (a read-only view). ``twists`` (n, 6): evaluate at these (velocity
-        at the mesh's position, angular velocity) instead of the meshes' own, at their poses now
-        (the coupling's Newton iteration)."""
-        t0 = time.perf_counter()
-        consts = self._constants()
+        """``loads_at`` the meshes' own poses and twists (their ``MeshBody`` attributes)."""
         n = len(meshes)
+        return self.loads_at(MeshPlacement(*(np.array([getattr(m, name) for m in meshes], float).reshape(n, width)
+                                             for name, width in (("position", 3), ("orientation", 4), ("velocity", 3),
+                                                                 ("angular_velocity", 3)))),
+                             with_jacobian, twists)
+
+    def loads_at(self, placement: MeshPlacement, with_jacobian: bool = True,
+                 twists=None) -> tuple[np.ndarray, np.ndarray]:
+        """Wrench (n, 6) about each mesh's position, and the damping matrices (n, 6, 6), of the
+        meshes at ``placement`` (``craft.coupling.MeshPlacement``): computed now if
+        ``with_jacobian`` (three more traction evaluations per triangle), else the last ones
+        computed (a read-only view). ``twists`` (n, 6): evaluate at these (velocity at the mesh's
+        position, angular velocity) instead of the placement's, at its poses (the coupling's
+        Newton iteration)."""
+        t0 = time.perf_counter()
+        consts = self._consts
+        n = len(self.elements)
         wrench = np.zeros((n, 6))
-        self._positions = np.array([m.position for m in meshes], float).reshape(n, 3)
-        if twists is None:
-            self._twists = np.concatenate([np.array([m.velocity for m in meshes], float).reshape(n, 3),
-                                           np.array([m.angular_velocity for m in meshes], float).reshape(n, 3)], axis=1)
-        else:
-            self._twists = np.array(twists, float).reshape(n, 6)
+        self._positions = placement.position
+        self._twists = placement.twists() if twists is None else np.array(twists, float).reshape(n, 6)
         if not with_jacobian:
-            kernel, arrays = ((mesh_wrenches_single, self._all_xyz32) if self.params.single_precision
-                              else (mesh_wrenches_double, self._all_xyz))
-            kernel(*arrays, self._rows, self._reach_m, self._positions,
-                   np.array([m.orientation for m in meshes], float).reshape(n, 4), self._twists, *consts,
+            kernel = mesh_wrenches_single if self.params.single_precision else mesh_wrenches_double
+            kernel(*self._wrench_arrays, self._rows, self._reach_m, self._positions, placement.orientation, self._twists, *consts,
                    self._rotations, wrench, self.n_submerged)
         else:
-            single = self.params.single_precision
-            kernel, rows_xyz, scratches = ((mesh_wrench_damping_single, self._rows_xyz32, self._scratch32) if single
-                                           else (mesh_wrench_damping_double, self._rows_xyz, self._scratch))
-            for k, (mesh, (c_body, n_body, area), scratch) in enumerate(zip(meshes, rows_xyz, scratches)):
+            kernel = mesh_wrench_damping_single if self.params.single_precision else mesh_wrench_damping_double
+            rows_xyz, scratches = self._damping_arrays
+            for k, ((c_body, n_body, area), scratch) in enumerate(zip(rows_xyz, scratches)):
                 pos = self._positions[k]
                 if pos[2] - self._reach_m[k] >= self.params.surface_z_m:  # wholly above the grains: no load
                     self.n_submerged[k] = 0  # (its row of ``wrench`` stays zero; ``linearisation_fails`` skips it)
                     self._damping[k] = 0.0
                     continue
-                self._rotations[k] = R = quat_matrix(mesh.orientation)
+                self._rotations[k] = R = quat_matrix(placement.orientation[k])
                 wrench[k], self._damping[k], self.n_submerged[k] = kernel(
                     c_body, n_body, area, R, pos, self._twists[k, :3], self._twists[k, 3:], *consts, scratch)
+            # made anew with the matrices (a view unpickled from a run's checkpoint is a copy)
+            self._damping_view = self._read_only(self._damping)
         self.wall_s += time.perf_counter() - t0
-        damping = self._damping.view()
-        damping.flags.writeable = False
-        return wrench, damping
+        return wrench, self._damping_view
 
     def linearisation_fails(self, meshes, twist_change) -> bool:
         """Whether a step changing the meshes' twists by ``twist_change`` (n, 6) leaves the range
@@ -568,15 +579,16 @@ class RftTerrain:
         of velocity exceeds both the regularisation speed (beyond which the law is
         rate-independent) and ``newton_trigger`` of the mesh's largest submerged triangle speed
         now (the law is one-sided: a face that reverses stops leading). At the meshes' poses of
-        the last ``loads``."""
+        the last ``loads_at``."""
         return step_leaves_linear_range(self._centroids_xyz, self._rows, self._rotations, self._positions,
                                         self._twists, np.ascontiguousarray(twist_change, float), self._reach_m,
                                         self.n_submerged, self.params.surface_z_m,
                                         self.params.regularization_speed(self.g), self.params.newton_trigger)
 
-    def advance(self, meshes) -> TerrainLoad:
-        """One coupling interval: the Jacobian is refreshed every ``jacobian_every`` intervals."""
+    def advance(self, meshes, placement: MeshPlacement) -> TerrainLoad:
+        """One coupling interval of the meshes at ``placement``: the Jacobian is refreshed every
+        ``jacobian_every`` intervals."""
         fresh = self._calls % self.params.jacobian_every == 0
         self._calls += 1
-        wrench, damping = self.loads(meshes, with_jacobian=fresh)
-        return TerrainLoad(wrench, damping, damping_fresh=fresh)
+        wrench, damping = self.loads_at(placement, with_jacobian=fresh)
+        return TerrainLoad(wrench, placement.position, damping, damping_fresh=fresh)
