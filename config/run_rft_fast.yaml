@@ -1,8 +1,8 @@
 # run_rft at a faster operating point: 8 ms coupling intervals, the damping matrix refreshed every
 # 16th, the tractions in single precision. Against run_rft (2 ms, every 4th, double) over the 18
 # cases of reproduce.DEFAULT_CASES: velocity -0.4 .. +0.6 % at Earth gravity, -1.0 .. +0.9 % on
-# the moon and Ceres; power -0.7 .. +5.3 % at Earth; some 40 x real time on one core against
-# 5.5 x (python -m screw_vehicle_sim.bench settings --interval-s 0.008 --jacobian-every 16
+# the moon and Ceres; power -0.7 .. +5.3 % at Earth; some 50 x real time on one core against
+# 6 x (python -m screw_vehicle_sim.bench settings --interval-s 0.008 --jacobian-every 16
 # --single-precision; docs/rft.md "Speed"). For sweeps and quick looks; the figures in the docs
 # are run_rft's. Single precision reproduces a run's figures to some 1e-7 between processes. The
 # ROS node runs on it too (sim_node run_config:=run_rft_fast; bench node: 5.3 x real time against
