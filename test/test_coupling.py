@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from screw_vehicle_sim.craft.coupling import CoupledCraft, CraftPart, dem_terrain
+from screw_vehicle_sim.craft.coupling import CoupledCraft, CraftPart, dem_terrain, generalised_damping
 from screw_vehicle_sim.craft.rigid_body import CraftInertia, initial_state, mass_matrix
 from screw_vehicle_sim.dem.mesh import box_mesh
 from screw_vehicle_sim.dem.simulation import DemSimulation, box_planes
@@ -97,3 +97,18 @@ def test_craft_in_the_air_spins_its_screws_to_the_set_rpm_and_stays_level():
     tilt = 2.0 * np.arcsin(min(1.0, np.linalg.norm(st.q[1:])))
     assert tilt < 1e-4  # rad: level
     assert craft.state.x[2] == pytest.approx(0.5)  # no gravity here, no contact: it hovers
+
+
+def test_the_generalised_damping_dissipates_what_the_meshes_dissipate():
+    """C = sum T_i^T D_i T_i: for any generalised velocity u the craft's damping power u C u is
+    the meshes' own, sum (T_i u) D_i (T_i u), and C v is the generalised force of the meshes'
+    damping forces D_i T_i v (virtual power), for non-symmetric D as RFT's one-sided law gives."""
+    rng = np.random.default_rng(3)
+    n, m = 5, 8
+    T, Dm = rng.normal(size=(n, 6, m)), rng.normal(size=(n, 6, 6))
+    C = generalised_damping(T, Dm)
+    for _ in range(5):
+        u, v = rng.normal(size=m), rng.normal(size=m)
+        meshes_power = sum((T[i] @ u) @ Dm[i] @ (T[i] @ v) for i in range(n))
+        assert u @ C @ v == pytest.approx(meshes_power, rel=1e-12)
+        assert C @ v == pytest.approx(sum(T[i].T @ (Dm[i] @ (T[i] @ v)) for i in range(n)), rel=1e-12)
