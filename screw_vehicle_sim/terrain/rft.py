@@ -554,8 +554,8 @@ class RftTerrain:
         self._twists = placement.twists() if twists is None else np.array(twists, float).reshape(n, 6)
         if not with_jacobian:
             kernel = mesh_wrenches_single if self.params.single_precision else mesh_wrenches_double
-            kernel(*self._wrench_arrays, self._rows, self._reach_m, self._positions, placement.orientation, self._twists, *consts,
-                   self._rotations, wrench, self.n_submerged)
+            kernel(*self._wrench_arrays, self._rows, self._reach_m, self._positions, placement.orientation,
+                   self._twists, *consts, self._rotations, wrench, self.n_submerged)
         else:
             kernel = mesh_wrench_damping_single if self.params.single_precision else mesh_wrench_damping_double
             rows_xyz, scratches = self._damping_arrays
