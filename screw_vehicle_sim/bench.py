@@ -2,7 +2,7 @@
 
     python -m screw_vehicle_sim.bench dem [--sizes 10000 50000] [--threads 1 2] [--no-lammps]
     python -m screw_vehicle_sim.bench craft [--config run_coarse] [--sim-s 0.1]
-    python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--dem-sim-s 0.05] [--interval-s 0.004]
+    python -m screw_vehicle_sim.bench rft [--config run_rft] [--sim-s 2.5] [--repeats 5] [--dem-sim-s 0.05] [--interval-s 0.004]
         [--jacobian-every 16] [--single-precision]
     python -m screw_vehicle_sim.bench rest [--screws P4 P6 P8] [--gravity earth moon ceres] [--newton-iterations 0]
         [--interval-s 0.004] [--jacobian-every 16]
@@ -283,21 +283,26 @@ def _rft_overrides(args) -> dict:
 
 
 def bench_rft(args) -> None:
-    """The RFT craft run on one thread: wall per simulated second, real-time factor, and the
-    time inside ``RftTerrain.loads``; then the coarse DEM run for ``--dem-sim-s``."""
+    """The RFT craft run on one thread, ``--repeats`` times: wall per simulated second and
+    real-time factor of the fastest run and the median, and the time inside ``RftTerrain.loads_at``
+    (of the fastest); then the coarse DEM run for ``--dem-sim-s``. (The fastest of several is the
+    code's figure on a shared machine: one run's factor varies by a third there.)"""
     from .runs import load_run_config, run
 
     numba.set_num_threads(1)
     cfg = load_run_config(args.config, {"run": {"duration_s": args.sim_s}, "rft": _rft_overrides(args)})
     run(cfg.with_overrides(duration_s=0.05), progress=False)  # compile
-    r = run(cfg, progress=False)
+    runs = sorted((run(cfg, progress=False) for _ in range(args.repeats)), key=lambda r: r.summary["wall_s"])
+    r = runs[0]
     spent = r.info["terrain_wall_s"]
     wall = r.summary["wall_s"]
+    median_wall = statistics.median(x.summary["wall_s"] for x in runs)
     print(f"rft config={args.config} screw={cfg.craft.screw} rpm={cfg.run.rpm:g} interval_s={r.info['coupling_interval_s']:g} "
           f"jacobian_every={cfg.rft.jacobian_every} "
-          f"sim_s={args.sim_s} wall_s={wall:.2f} wall_s_per_sim_s={wall / args.sim_s:.3g} "
-          f"real_time_factor={args.sim_s / wall:.3g} terrain_share={spent / wall:.2f} "
-          f"terrain_real_time_factor={args.sim_s / spent:.3g} velocity_mm_s={1e3 * r.summary['steady_velocity_m_s']:.2f}")
+          f"sim_s={args.sim_s} repeats={args.repeats} wall_s={wall:.3f} wall_s_per_sim_s={wall / args.sim_s:.3g} "
+          f"real_time_factor={args.sim_s / wall:.3g} median_real_time_factor={args.sim_s / median_wall:.3g} "
+          f"terrain_share={spent / wall:.2f} terrain_real_time_factor={args.sim_s / spent:.3g} "
+          f"velocity_mm_s={1e3 * r.summary['steady_velocity_m_s']:.2f}")
     if args.dem_sim_s > 0:
         dem_cfg = load_run_config(args.dem_config, {"run": {"duration_s": args.dem_sim_s}})
         d = run(dem_cfg, progress=False)
@@ -448,6 +453,17 @@ def bench_campaign(args) -> None:
         shutil.rmtree(work, ignore_errors=True)
 
 
+def _at_least_one(text: str) -> int:
+    """An argparse type: a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1 (got {text!r})")
+    return value
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m screw_vehicle_sim.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -457,7 +473,7 @@ def main(argv=None) -> int:
     d.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     d.add_argument("--steps", type=int, default=2000)
     d.add_argument("--warm", type=int, default=200)
-    d.add_argument("--repeats", type=int, default=3)
+    d.add_argument("--repeats", type=_at_least_one, default=3)
     d.add_argument("--no-lammps", action="store_true", help="only our DEM (on beds settled before)")
     d.add_argument("--lammps-dir", help="folder of the peer's run.sh (default: shared/bench/lammps found upwards)")
     d.add_argument("--work", default=os.environ.get("WORK", "/tmp/lammps_bench"),
@@ -474,6 +490,7 @@ def main(argv=None) -> int:
     f.add_argument("--sim-s", type=float, default=2.5)
     f.add_argument("--dem-config", default="run_coarse")
     f.add_argument("--dem-sim-s", type=float, default=0.05, help="simulated seconds of the DEM run (0: skip)")
+    f.add_argument("--repeats", type=_at_least_one, default=5, help="RFT runs; the fastest and the median are printed")
     rs = sub.add_parser("rest", help="a resting craft on RFT: its vertical creep and chatter by drop gap")
     rs.add_argument("--config", default="run_rft")
     rs.add_argument("--screws", nargs="+", default=["P6"])

@@ -86,3 +86,14 @@ def test_bench_node_runs_the_node_on_rft_for_the_simulated_time_asked(capsys):
     sim_s = float(re.search(r"sim_s=([0-9.]+)", line).group(1))
     assert 0.3 <= sim_s < 0.4  # a timer tick steps for up to 10 ms of wall time: some tens of ms of simulation
     assert float(re.search(r"real_time_factor=([0-9.e+]+)", line).group(1)) > 0.0
+
+
+def test_bench_rft_prints_the_fastest_of_its_repeats_beside_the_median(capsys):
+    """``bench rft``: one line for the RFT craft run, the fastest of ``--repeats`` runs (the
+    code's figure on a shared machine) at least the median, the terrain's share of it a fraction."""
+    bench.main(["rft", "--config", "run_rft_fast", "--sim-s", "0.3", "--repeats", "3", "--dem-sim-s", "0"])
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("rft ")]
+    assert len(lines) == 1 and "repeats=3 " in lines[0] and "interval_s=0.008 " in lines[0]
+    fields = dict(re.findall(r"(\w+)=([-+0-9.e]+|nan)\b", lines[0]))
+    assert float(fields["real_time_factor"]) >= float(fields["median_real_time_factor"]) > 0.0
+    assert 0.0 < float(fields["terrain_share"]) < 1.0
