@@ -22,6 +22,19 @@ class Params(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
+    def model_copy(self, *, update: dict[str, Any] | None = None, deep: bool = False):
+        """A copy; with ``update``, a model validated anew from this one's fields and the update.
+
+        Pydantic's own copy with ``update`` neither checks the new values (a negative gear ratio
+        would pass) nor forgets what ``functools.cached_property`` cached from the old ones (it
+        lives in the instance ``__dict__``, which the copy takes over): a copy with another gear
+        ratio kept the original's motor constants. Unknown or invalid fields raise ConfigError."""
+        if not update:
+            return super().model_copy(deep=deep)
+        data = {name: getattr(self, name) for name in type(self).model_fields} | dict(update)
+        copy = validate(type(self), data, root=type(self).__name__)
+        return copy.model_copy(deep=True) if deep else copy
+
 
 def _describe(err: ValidationError, root: str) -> str:
     lines = []

@@ -109,3 +109,20 @@ def test_a_run_configuration_lays_its_materials_block_over_its_materials_file():
     assert len(merged["interactions"]) == len(base["interactions"])
     with pytest.raises(ConfigError, match=r"materials.interactions\[0\]"):
         merge_materials(base, {"interactions": [{"static_friction": 0.3}]})
+
+
+def test_a_copy_with_other_figures_is_validated_and_derives_its_own_constants():
+    """``model_copy(update=...)`` of a parameters model checks the new values and does not keep
+    what was cached from the old ones (a copy with another gear ratio once kept the
+    original's motor constants, so its screw turned at the original's speed)."""
+    from screw_vehicle_sim.drive.motor import GearmotorParams
+
+    original = GearmotorParams()
+    assert original.constants.gear_ratio == 50.0  # cached on the original
+    copy = original.model_copy(update={"gear_ratio": 100.0})
+    assert copy.constants.gear_ratio == 100.0
+    assert copy.constants.k_e_v_s_rad == pytest.approx(original.constants.k_e_v_s_rad / 2.0)
+    with pytest.raises(ConfigError, match=r"GearmotorParams\.gear_ratio.*greater than 0"):
+        original.model_copy(update={"gear_ratio": -1.0})
+    with pytest.raises(ConfigError, match=r"GearmotorParams\.gearratio"):
+        original.model_copy(update={"gearratio": 100.0})

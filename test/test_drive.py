@@ -1,4 +1,5 @@
 """Drive chain: firmware PID -> Sabertooth -> DC gearmotor -> screw joint, against physics and protocols."""
+import copy
 import math
 import random
 
@@ -221,6 +222,14 @@ def test_bad_params_name_field_and_range():
     for dt_s in (float("nan"), 0.0, 1e-12):  # under the firmware clock's nanosecond
         with pytest.raises(ConfigError, match=r"dt_s: must be a finite number >= 1e-9 s"):
             step(P, new_state(P), dt_s, 0.0, 0.0)
+    state = new_state(P)
+    command_rpm(P, state, 60.0)
+    step(P, state, 1e-3, 0.01, 6.0)
+    before = copy.deepcopy(state)
+    for angle, speed in ((float("nan"), 6.0), (0.02, float("inf"))):  # a diverged joint
+        with pytest.raises(ConfigError, match=r"joint_angle_rad, joint_speed_rad_s: must be finite"):
+            step(P, state, 1e-3, angle, speed)
+        assert state == before  # nothing already counted is lost
 
 
 def test_a_current_limit_caps_the_stall_torque_on_the_datasheet_line():

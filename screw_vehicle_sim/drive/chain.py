@@ -147,6 +147,10 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     21 % error in the speed it regulates); the voltage it sets acts from then on."""
     if not (math.isfinite(dt_s) and dt_s >= 1e-9):  # the firmware's clock counts nanoseconds
         raise ConfigError(f"dt_s: must be a finite number >= 1e-9 s (got {dt_s!r})")
+    if not (math.isfinite(joint_angle_rad) and math.isfinite(joint_speed_rad_s)):
+        # checked before anything moves, so the chain stays as it was
+        raise ConfigError(f"joint_angle_rad, joint_speed_rad_s: must be finite "
+                          f"(got {joint_angle_rad!r} rad, {joint_speed_rad_s!r} rad/s)")
     state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
     state.joint_angle_rad = joint_angle_rad
     _firmware_tick(params, state)
