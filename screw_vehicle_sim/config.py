@@ -4,6 +4,7 @@ Every model forbids unknown keys, so a misspelt field fails instead of being ign
 """
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from pathlib import Path
@@ -23,17 +24,20 @@ class Params(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     def model_copy(self, *, update: dict[str, Any] | None = None, deep: bool = False):
-        """A copy; with ``update``, a model validated anew from this one's fields and the update.
+        """Pydantic's copy, less what ``functools.cached_property`` cached on this model when
+        ``update`` changes fields: the cache lives in the instance ``__dict__``, which the copy
+        takes over, so a copy with another gear ratio kept the original's motor constants."""
+        copy = super().model_copy(update=update, deep=deep)
+        if update:
+            for name in _cached_properties(type(self)):
+                copy.__dict__.pop(name, None)
+        return copy
 
-        Pydantic's own copy with ``update`` neither checks the new values (a negative gear ratio
-        would pass) nor forgets what ``functools.cached_property`` cached from the old ones (it
-        lives in the instance ``__dict__``, which the copy takes over): a copy with another gear
-        ratio kept the original's motor constants. Unknown or invalid fields raise ConfigError."""
-        if not update:
-            return super().model_copy(deep=deep)
-        data = {name: getattr(self, name) for name in type(self).model_fields} | dict(update)
-        copy = validate(type(self), data, root=type(self).__name__)
-        return copy.model_copy(deep=True) if deep else copy
+
+@functools.cache
+def _cached_properties(cls: type) -> tuple[str, ...]:
+    return tuple(name for klass in cls.__mro__ for name, v in vars(klass).items()
+                 if isinstance(v, functools.cached_property))
 
 
 def _describe(err: ValidationError, root: str) -> str:

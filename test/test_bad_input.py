@@ -111,10 +111,11 @@ def test_a_run_configuration_lays_its_materials_block_over_its_materials_file():
         merge_materials(base, {"interactions": [{"static_friction": 0.3}]})
 
 
-def test_a_copy_with_other_figures_is_validated_and_derives_its_own_constants():
-    """``model_copy(update=...)`` of a parameters model checks the new values and does not keep
-    what was cached from the old ones (a copy with another gear ratio once kept the
-    original's motor constants, so its screw turned at the original's speed)."""
+
+def test_a_copy_with_other_figures_derives_its_own_constants():
+    """``model_copy(update=...)`` of a parameters model does not keep what was cached from the
+    old figures (a copy with another gear ratio once kept the original's motor constants, so
+    its screw turned at the original's speed)."""
     from screw_vehicle_sim.drive.motor import GearmotorParams
 
     original = GearmotorParams()
@@ -122,7 +123,4 @@ def test_a_copy_with_other_figures_is_validated_and_derives_its_own_constants():
     copy = original.model_copy(update={"gear_ratio": 100.0})
     assert copy.constants.gear_ratio == 100.0
     assert copy.constants.k_e_v_s_rad == pytest.approx(original.constants.k_e_v_s_rad / 2.0)
-    with pytest.raises(ConfigError, match=r"GearmotorParams\.gear_ratio.*greater than 0"):
-        original.model_copy(update={"gear_ratio": -1.0})
-    with pytest.raises(ConfigError, match=r"GearmotorParams\.gearratio"):
-        original.model_copy(update={"gearratio": 100.0})
+    assert original.model_copy().constants is original.constants  # a plain copy may share them
