@@ -35,17 +35,13 @@ from .dem.moving_window import MovingWindow
 from .dem.params import gravity_vector, material_table
 from .dem.simulation import DemSimulation, resolve_timestep
 from .drive import chain
-from .drive.chain import DriveSample, check_rpm
+from .drive.chain import S_ANGLE, S_CURRENT, S_MECH_POWER, S_RPM, S_TICKS, S_TORQUE, check_rpm
 from .drive.sabertooth import PacketError, parse_packet, signed_power
 from .errors import ConfigError, TimestepError
 from .terrain.rft import RftTerrain
 
 log = logging.getLogger(__name__)
 
-# the columns of an array of ``DriveSample`` rows that ``CraftSimulation.sample`` reads
-_ANGLE, _RPM, _TORQUE, _CURRENT, _POWER, _TICKS = (
-    DriveSample._fields.index(name) for name in ("screw_angle_rad", "screw_rpm", "joint_torque_nm", "current_a",
-                                                 "mech_power_w", "encoder_ticks"))
 STAND_STEP_S = 1.0e-3  # the stand's joint integration step (the PID frame is 33 ms)
 ExternalLoadOf = Callable[[CraftModel], "ExternalLoad | None"]  # the craft's model -> its external load
 
@@ -129,19 +125,18 @@ class CraftSimulation(ABC):
 
     def sample(self) -> CraftSample:
         x, q, v, w = self._pose()
-        drive: list[DriveSample | None] = self.drives.latest
-        if drive[0] is None:  # before the first step
+        drives = self.drives
+        if not drives.stepped:  # before the first step
             zeros = np.zeros(len(self.signs))
             angle = rpm = torque = current = power = zeros
             ticks = np.zeros(len(self.signs), np.int64)
-        else:  # (one array of the samples' figures, a row a screw: the recording's cost every interval)
-            rows = np.array(drive, float)
-            signs = self.signs
-            angle, rpm, torque = signs * rows[:, _ANGLE], signs * rows[:, _RPM], signs * rows[:, _TORQUE]
-            current, power = np.abs(rows[:, _CURRENT]), rows[:, _POWER]
-            ticks = signs.astype(np.int64) * rows[:, _TICKS].astype(np.int64)
+        else:  # (the chains' latest samples, a row a screw: every figure a new array)
+            rows, signs = drives.last, self.signs
+            angle, rpm, torque = signs * rows[:, S_ANGLE], signs * rows[:, S_RPM], signs * rows[:, S_TORQUE]
+            current, power = np.abs(rows[:, S_CURRENT]), rows[:, S_MECH_POWER].copy()
+            ticks = signs.astype(np.int64) * rows[:, S_TICKS].astype(np.int64)
         markers = self.model.markers_m @ rotation_matrix(q).T + x
-        setpoint = self.signs * np.array([st.rpm_setpoint for st in self.drives.states])
+        setpoint = self.signs * drives.floats[:, chain.RPM_SETPOINT]
         return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, angle, rpm,
                            torque, current, power, ticks, setpoint, self.n_particles)
 
@@ -350,8 +345,8 @@ class StandSimulation(CraftSimulation):
 
     def step(self) -> None:
         for k, (st, joint) in enumerate(zip(self.drives.states, self.joints)):
-            self.drives.latest[k] = chain.run_on_joint(self.drives.params, st, joint, self.interval_s,
-                                                       dt_s=self.interval_s)[-1]
+            self.drives.last[k] = chain.run_on_joint(self.drives.params, st, joint, self.interval_s,
+                                                     dt_s=self.interval_s)[-1]
         self._steps += 1
 
     def _pose(self):

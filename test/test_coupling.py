@@ -112,3 +112,24 @@ def test_the_generalised_damping_dissipates_what_the_meshes_dissipate():
         meshes_power = sum((T[i] @ u) @ Dm[i] @ (T[i] @ v) for i in range(n))
         assert u @ C @ v == pytest.approx(meshes_power, rel=1e-12)
         assert C @ v == pytest.approx(sum(T[i].T @ (Dm[i] @ (T[i] @ v)) for i in range(n)), rel=1e-12)
+
+
+def test_a_sample_kept_across_steps_stays_what_it_was():
+    """A ``CraftSample`` is the craft at its time: held while the simulation steps on (as the node
+    and the recorder hold it), none of its arrays changes (the drive chains' latest samples are
+    one array updated in place every interval, which a sample must not share)."""
+    from screw_vehicle_sim.craft_sim import RftSimulation
+    from screw_vehicle_sim.runs import load_run_config
+
+    sim = RftSimulation(load_run_config("run_rft"))
+    sim.command([60.0, 60.0])
+    for _ in range(100):
+        sim.step()
+    held = sim.sample()
+    kept = {k: np.copy(v) for k, v in held._asdict().items() if isinstance(v, np.ndarray)}
+    for _ in range(20):
+        sim.step()
+    later = sim.sample()
+    assert later.screw_power_w[0] != held.screw_power_w[0]  # the craft did move on
+    for name, value in kept.items():
+        np.testing.assert_array_equal(getattr(held, name), value, err_msg=name)

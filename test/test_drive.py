@@ -12,7 +12,8 @@ from screw_vehicle_sim.drive import (DriveParams, EncoderState, GearmotorParams,
                                      packet, parse_packet, power_to_voltage, pwm_to_power, reflected_inertia_kg_m2,
                                      run_on_joint, step)
 from screw_vehicle_sim.drive.firmware import FirmwareParams, PidState, c_div, do_pid
-from screw_vehicle_sim.drive.sabertooth import duty
+from screw_vehicle_sim.drive.chain import direct_power
+from screw_vehicle_sim.drive.sabertooth import clamp_power, duty, signed_power
 from screw_vehicle_sim.errors import ConfigError
 
 SCREW_INERTIA_KG_M2 = 2e-4  # ~0.5 kg of screw flights at ~20 mm radius (50 mm screw)
@@ -185,11 +186,11 @@ def test_sabertooth_packets_and_quantization():
 
 def test_firmware_integer_pid_frame():
     assert c_div(-2120, 50) == -42 and c_div(2120, 50) == 42  # C truncation, not floor
-    s = PidState(target_ticks_per_frame=106, moving=True)
-    do_pid(FirmwareParams(), s)  # first frame, input 0: (20 * 106) / 50
+    s, gains = PidState(target_ticks_per_frame=106, moving=True), FirmwareParams().gains
+    do_pid(s.fields, gains)  # first frame, input 0: (20 * 106) / 50
     assert s.output == 42
     s.encoder = 30  # second frame: (20 * 76 - 12 * 30) / 50 = 23.2 -> 23
-    do_pid(FirmwareParams(), s)
+    do_pid(s.fields, gains)
     assert s.output == 65
     assert pwm_to_power(255, 255) == 127 and pwm_to_power(-3, 255) == -1
 
@@ -269,3 +270,48 @@ def test_a_gear_ratio_off_the_catalogue_slows_the_screw_while_the_encoders_repor
     rpm_from_ticks = ((late[-1].encoder_ticks - late[0].encoder_ticks) / params.host_cpr
                       / (late[-1].time_s - late[0].time_s) * 60.0)
     assert rpm_from_ticks == pytest.approx(60.0, rel=0.02)
+
+
+def test_the_power_the_firmware_sets_is_the_packets_round_trip_over_the_whole_range():
+    """The compiled frame sets the Sabertooth power as ``clamp_power`` of the PWM's power; that
+    is what a ``Sabertooth::motor`` packet sends and the driver reads back, for every PWM."""
+    for pwm in range(-P.firmware.max_pwm, P.firmware.max_pwm + 1):
+        power = pwm_to_power(pwm, P.firmware.max_pwm)
+        _, command, data = parse_packet(motor_packet(P.driver.address, P.driver.motor, power))
+        assert signed_power(command, data)[1] == clamp_power(power)
+
+
+def test_a_crafts_chains_stepped_in_one_call_are_each_chain_stepped_alone():
+    """``CraftDrives`` steps its chains as rows of two arrays in one call: every sample and the
+    state of each are those of the same chain stepped alone, through set-points, a direct
+    Sabertooth packet and the watchdog."""
+    from screw_vehicle_sim.craft.drives import CraftDrives
+
+    params = validate(DriveParams, {"driver": {"source_resistance_ohm": 0.5}})
+    dt_s, rng = 0.004, random.Random(7)
+    drives = CraftDrives(params, interval_s=dt_s, record=True)
+    alone = [new_state(params) for _ in range(2)]
+    joints = [bench_joint(params, SCREW_INERTIA_KG_M2) for _ in range(2)]
+    expected = [[], []]
+    for i in range(1500):  # 6 s: the last 3 without a command
+        if i < 750 and i % 25 == 0:
+            rpm = [rng.uniform(-120, 120), rng.uniform(-120, 120)]
+            drives.command(rpm)
+            for st, r in zip(alone, rpm):
+                command_rpm(params, st, r)
+        if i == 400:
+            direct_power(drives.states[1], -90)
+            direct_power(alone[1], -90)
+        phi = np.array([j.angle_rad for j in joints])
+        phidot = np.array([j.speed_rad_s for j in joints])
+        torques = drives(i * dt_s, phi, phidot)
+        for k, (st, joint) in enumerate(zip(alone, joints)):
+            s = step(params, st, dt_s, joint.angle_rad, joint.speed_rad_s)
+            expected[k].append(s)
+            assert torques[k] == s.joint_torque_nm
+            joint.speed_rad_s += (s.joint_torque_nm - 0.2 * joint.speed_rad_s) / joint.inertia_kg_m2 * dt_s
+            joint.angle_rad += joint.speed_rad_s * dt_s
+    assert drives.samples == expected
+    assert drives.states == alone
+    assert drives.latest == [e[-1] for e in expected]
+    assert all(s.power == 0 and s.rpm_setpoint == 0.0 for s in alone)  # the watchdog stopped both

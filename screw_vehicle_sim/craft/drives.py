@@ -1,9 +1,10 @@
-"""The craft's two drive chains as the coupling's motor-torque source.
+"""The craft's drive chains as the coupling's motor-torque source.
 
 Each coupling interval every chain reads its screw joint (angle, speed relative to the
 chassis), runs the firmware, driver and gearmotor for that interval and returns the joint
 torque; its sample (angle, rpm, current, torque, mechanical power) is kept per screw: the latest
-always, every one with ``record``.
+always (``last``, a row a screw), every one with ``record``. The chains' state is two arrays, a
+row a chain, stepped in one compiled call (``drive.chain.step_chains``).
 Set-points are joint rpm with sign (the right, left-handed screw turns at -omega to drive
 forward: ``ScrewMount.forward_spin_sign``).
 """
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..drive import DriveParams, DriveSample
+from ..drive import DriveParams, DriveSample, DriveState
 from ..drive import chain
 
 
@@ -19,9 +20,29 @@ class CraftDrives:
     def __init__(self, params: DriveParams, interval_s: float, n_joints: int = 2, record: bool = False):
         self.params = params
         self.interval_s = interval_s
-        self.states = [chain.new_state(params) for _ in range(n_joints)]
-        self.latest: list[DriveSample | None] = [None] * n_joints
+        self._interval_ns = chain.step_ns(interval_s)
+        one = chain.new_state(params)
+        self.ints = np.tile(one.ints, (n_joints, 1))
+        self.floats = np.tile(one.floats, (n_joints, 1))
+        # the latest samples, a row a screw (``DriveSample`` fields; NaN before the first step)
+        self.last = np.full((n_joints, chain.SAMPLE_FIELDS), np.nan)
         self.samples: list[list[DriveSample]] | None = [[] for _ in range(n_joints)] if record else None
+
+    @property
+    def states(self) -> list[DriveState]:
+        """Each chain's state, as views of the arrays (made anew on each access: the views of a
+        craft unpickled from a checkpoint are its own arrays')."""
+        return [DriveState(self.params.motor.counts_per_output_rev, ints, floats)
+                for ints, floats in zip(self.ints, self.floats)]
+
+    @property
+    def stepped(self) -> bool:
+        """Whether ``last`` holds samples (the chains have stepped)."""
+        return not np.isnan(self.last[0, 0])
+
+    @property
+    def latest(self) -> list[DriveSample | None]:
+        return [DriveSample.of_row(row) if self.stepped else None for row in self.last]
 
     def command(self, joint_rpm) -> None:
         """Send each firmware channel its set-point (also the watchdog's keep-alive)."""
@@ -29,11 +50,9 @@ class CraftDrives:
             chain.command_rpm(self.params, st, float(rpm))
 
     def __call__(self, time_s: float, phi: np.ndarray, phidot: np.ndarray) -> np.ndarray:
-        torques = np.empty(len(self.states))
-        for k, st in enumerate(self.states):
-            s = chain.step(self.params, st, self.interval_s, float(phi[k]), float(phidot[k]))
-            self.latest[k] = s
-            if self.samples is not None:
-                self.samples[k].append(s)
-            torques[k] = s.joint_torque_nm
-        return torques
+        chain.step_chains(self.ints, self.floats, *self.params.kernel_constants, self._interval_ns, self.interval_s,
+                          phi, phidot, self.last)
+        if self.samples is not None:
+            for k, row in enumerate(self.last):
+                self.samples[k].append(DriveSample.of_row(row))
+        return self.last[:, chain.S_TORQUE].copy()

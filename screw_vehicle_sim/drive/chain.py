@@ -7,25 +7,45 @@ then the gearmotor torque at the current joint speed, averaged over the step, in
 falling due runs at its own time (the encoder read at the joint's angle then). The voltage is a
 zero-order hold over the 33 ms frame; the serial latency of the packet (~4 ms at 9600 baud) is
 neglected.
+
+The arithmetic is compiled (numba) and is the chain's only implementation: ``step`` steps one
+chain, ``step_chains`` a craft's chains in one call, on the state's arrays (``DriveState``).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple
 
+import numpy as np
+from numba import njit
 from pydantic import Field
 
 from ..config import Params
 from ..errors import ConfigError
-from .encoder import EncoderState
-from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame,
-                       motor_speeds_command, pwm_to_power, update_pid)
-from .motor import GearmotorParams, motor_torque_nm, reflected_inertia_kg_m2
-from .sabertooth import (SabertoothParams, clamp_power, duty, motor_packet, parse_packet, power_to_voltage,
-                         signed_power)
+from . import firmware as fw
+from .encoder import EncoderState, count
+from .firmware import (FirmwareParams, PidState, auto_stop, host_ticks_per_frame, motor_speeds_command,
+                       pwm_to_power, update_pid)
+from .motor import GearmotorParams, reflected_inertia_kg_m2, torque_and_current
+from .sabertooth import SabertoothParams, clamp_power, duty, power_to_voltage
+from .slots import ArraySlot
 
 RPM_PER_RAD_S = 60.0 / (2.0 * math.pi)
+
+# A chain's state: an int64 array (clock, the next frame, the last command, the Sabertooth power
+# in effect, the encoder's ticks, then the PID's fields) and a float64 array (the joint angle the
+# encoder last read, the encoder's fraction, the set-point); a row a chain for several.
+TIME_NS, NEXT_PID_NS, LAST_COMMAND_NS, POWER, TICKS, PID = range(6)
+INT_FIELDS = PID + fw.PID_FIELDS
+JOINT_ANGLE, FRACTION, RPM_SETPOINT = range(3)
+FLOAT_FIELDS = 3
+# the kernels' constants (``DriveParams.kernel_constants``): int64 (the firmware's gains at
+# their ``firmware.KP ..`` places, then its clocks) and float64 (gearmotor, driver, encoder)
+PID_INTERVAL_NS, AUTO_STOP_NS = 5, 6
+(RESISTANCE, K_E, K_T, FRICTION_CURRENT, GEAR_RATIO, EFFICIENCY, SUPPLY_V, SOURCE_RESISTANCE, CURRENT_LIMIT,
+ ROTOR_INERTIA, COUNTS_PER_REV) = range(11)
 
 
 class DriveParams(Params):
@@ -42,19 +62,47 @@ class DriveParams(Params):
     def host_cpr(self) -> float:
         return self.host_counts_per_rev or self.motor.counts_per_output_rev
 
+    @cached_property
+    def kernel_constants(self) -> tuple[np.ndarray, np.ndarray]:
+        """(int64, float64) constants of the chain's kernels (module constants name the entries)."""
+        f, c, d = self.firmware, self.motor.constants, self.driver
+        ints = np.concatenate([f.gains, [f.pid_interval_ns, round(f.auto_stop_s * 1e9)]]).astype(np.int64)
+        floats = np.array([c.resistance_ohm, c.k_e_v_s_rad, c.k_t_nm_a, c.friction_current_a, c.gear_ratio,
+                           c.efficiency, d.supply_v, d.source_resistance_ohm,
+                           math.inf if d.current_limit_a is None else d.current_limit_a,
+                           self.motor.rotor_inertia_kg_m2, self.motor.counts_per_output_rev], float)
+        return ints, floats
 
-@dataclass
+
 class DriveState:
-    """Mutable state of one chain. ``power`` is the Sabertooth power in effect."""
+    """Mutable state of one chain: named views of its int64 and float64 arrays (module
+    constants; its own, or a row of a craft's chains). ``power`` is the Sabertooth power in
+    effect."""
 
-    encoder: EncoderState
-    pid: PidState = field(default_factory=PidState)
-    time_ns: int = 0
-    next_pid_ns: int = 0
-    last_command_ns: int = 0
-    joint_angle_rad: float = 0.0
-    power: int = 0
-    rpm_setpoint: float = 0.0
+    time_ns = ArraySlot("ints", TIME_NS)
+    next_pid_ns = ArraySlot("ints", NEXT_PID_NS)
+    last_command_ns = ArraySlot("ints", LAST_COMMAND_NS)
+    power = ArraySlot("ints", POWER)
+    joint_angle_rad = ArraySlot("floats", JOINT_ANGLE, float)
+    rpm_setpoint = ArraySlot("floats", RPM_SETPOINT, float)
+
+    def __init__(self, counts_per_rev: float, ints: np.ndarray | None = None, floats: np.ndarray | None = None):
+        self.counts_per_rev = float(counts_per_rev)
+        self.ints = np.zeros(INT_FIELDS, np.int64) if ints is None else ints
+        self.floats = np.zeros(FLOAT_FIELDS) if floats is None else floats
+
+    @property
+    def pid(self) -> PidState:
+        return PidState(fields=self.ints[PID:])
+
+    @property
+    def encoder(self) -> EncoderState:
+        return EncoderState(self.counts_per_rev, ticks_at=self.ints[TICKS:TICKS + 1],
+                            fraction_at=self.floats[FRACTION:FRACTION + 1])
+
+    def __eq__(self, other):
+        return (isinstance(other, DriveState) and self.counts_per_rev == other.counts_per_rev
+                and np.array_equal(self.ints, other.ints) and np.array_equal(self.floats, other.floats))
 
 
 class DriveSample(NamedTuple):
@@ -73,10 +121,22 @@ class DriveSample(NamedTuple):
     encoder_ticks: int
     target_ticks_per_frame: int
 
+    @classmethod
+    def of_row(cls, row) -> "DriveSample":
+        """The sample a kernel wrote as a row of ``SAMPLE_FIELDS`` floats."""
+        return cls(*(float(x) for x in row[:_FIRST_INT]), *(int(x) for x in row[_FIRST_INT:]))
+
+
+SAMPLE_FIELDS = len(DriveSample._fields)
+_FIRST_INT = DriveSample._fields.index("power")
+S_TIME, S_ANGLE, S_RPM, S_CURRENT, S_TORQUE, S_MECH_POWER, S_VOLTAGE, S_POWER, S_TICKS, S_TARGET = range(SAMPLE_FIELDS)
+
 
 def new_state(params: DriveParams, joint_angle_rad: float = 0.0) -> DriveState:
-    return DriveState(encoder=EncoderState(params.motor.counts_per_output_rev),
-                      next_pid_ns=params.firmware.pid_interval_ns, joint_angle_rad=joint_angle_rad)
+    state = DriveState(params.motor.counts_per_output_rev)
+    state.next_pid_ns = params.firmware.pid_interval_ns
+    state.joint_angle_rad = joint_angle_rad
+    return state
 
 
 def check_rpm(params: DriveParams, rpm: float) -> float:
@@ -98,7 +158,7 @@ def command_rpm(params: DriveParams, state: DriveState, rpm: float) -> int:
     ticks = host_ticks_per_frame(rpm, params.host_cpr, params.firmware.host_loop_rate_hz)
     state.rpm_setpoint = rpm
     state.last_command_ns = state.time_ns
-    if not motor_speeds_command(state.pid, ticks, state.encoder.ticks):
+    if not motor_speeds_command(state.ints[PID:], ticks, state.ints[TICKS]):
         state.power = 0  # setMotorSpeeds(0, 0)
     return ticks
 
@@ -113,27 +173,104 @@ def direct_power(state: DriveState, power: int) -> None:
     state.rpm_setpoint = 0.0
 
 
-def _pid_frame(params: DriveParams, state: DriveState) -> None:
-    """The firmware's frame due now: the PID on the encoder count, its PWM to the Sabertooth."""
-    fw = params.firmware
-    state.next_pid_ns += fw.pid_interval_ns
-    pwm = update_pid(fw, state.pid, state.encoder.ticks)
-    if pwm is not None:
-        # Round trip through the bytes, so the 7-bit quantization is the protocol's own.
-        drv = params.driver
-        sent = motor_packet(drv.address, drv.motor, pwm_to_power(pwm, fw.max_pwm))
-        _, command, data = parse_packet(sent)
-        state.power = signed_power(command, data)[1]
+@njit(cache=True)
+def _read_encoder(ints, floats, angle_rad, counts_per_rev):
+    """The encoder follows the joint to ``angle_rad``."""
+    ints[TICKS], floats[FRACTION] = count(ints[TICKS], floats[FRACTION], angle_rad - floats[JOINT_ANGLE],
+                                          counts_per_rev)
+    floats[JOINT_ANGLE] = angle_rad
 
 
-def _firmware_tick(params: DriveParams, state: DriveState) -> None:
-    fw = params.firmware
-    if state.pid.moving and state.time_ns - state.last_command_ns > round(fw.auto_stop_s * 1e9):
-        auto_stop(state.pid, state.encoder.ticks)
-        state.power = 0
-        state.rpm_setpoint = 0.0
-    while state.time_ns >= state.next_pid_ns:
-        _pid_frame(params, state)
+@njit(cache=True)
+def _pid_frame(ints, iconst):
+    """The firmware's frame due now: the PID on the encoder count, its PWM to the Sabertooth as
+    the packet's 7-bit power (``sabertooth.clamp_power``)."""
+    ints[NEXT_PID_NS] += iconst[PID_INTERVAL_NS]
+    pid = ints[PID:]
+    if update_pid(pid, iconst, ints[TICKS]):
+        ints[POWER] = clamp_power(pwm_to_power(pid[fw.OUTPUT], iconst[fw.MAX_PWM]))
+
+
+@njit(cache=True)
+def _firmware_tick(ints, floats, iconst):
+    if ints[PID + fw.MOVING] != 0 and ints[TIME_NS] - ints[LAST_COMMAND_NS] > iconst[AUTO_STOP_NS]:
+        auto_stop(ints[PID:], ints[TICKS])
+        ints[POWER] = 0
+        floats[RPM_SETPOINT] = 0.0
+    while ints[TIME_NS] >= ints[NEXT_PID_NS]:
+        _pid_frame(ints, iconst)
+
+
+@njit(cache=True)
+def _motor(power, joint_speed_rad_s, fconst, friction_speed):
+    """(torque, current, voltage) of the gearmotor at a Sabertooth power and joint speed; the bus
+    sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series."""
+    voltage_v = power_to_voltage(power, fconst[SUPPLY_V])
+    d = duty(power)
+    torque_nm, current_a = torque_and_current(
+        voltage_v, joint_speed_rad_s, fconst[RESISTANCE], fconst[K_E], fconst[K_T], fconst[FRICTION_CURRENT],
+        fconst[GEAR_RATIO], fconst[EFFICIENCY], d ** 2 * fconst[SOURCE_RESISTANCE], fconst[CURRENT_LIMIT],
+        friction_speed)
+    return torque_nm, current_a, voltage_v
+
+
+@njit(cache=True)
+def step_chain(ints, floats, iconst, fconst, dt_ns, dt_s, joint_angle_rad, joint_speed_rad_s, sample):
+    """``step`` on a chain's arrays; writes its ``DriveSample`` into ``sample`` (SAMPLE_FIELDS,)."""
+    _read_encoder(ints, floats, joint_angle_rad, fconst[COUNTS_PER_REV])
+    _firmware_tick(ints, floats, iconst)
+    start_ns, start_power, start_ticks = ints[TIME_NS], ints[POWER], ints[TICKS]
+    end_ns = start_ns + dt_ns
+    # The torque is held over the step: below the motor speed that kinetic friction, back-driven
+    # through the gearbox (1 / efficiency), takes from the rotor's own inertia in one step, held
+    # friction would reverse the joint and leave it hunting about zero (0.02 rad/s at 2 ms), so it
+    # ramps to zero up to twice that speed, a viscous friction well inside a step's stability
+    # (0.8 rpm at the screw at 2 ms; ``run_on_joint`` also stops the joint at zero).
+    j_rotor = fconst[ROTOR_INERTIA]
+    friction_speed = (2.0 * dt_s * fconst[K_T] * fconst[FRICTION_CURRENT] / (fconst[EFFICIENCY] * j_rotor)
+                      if j_rotor > 0.0 else 0.0)
+    torque_ns = current_ns = voltage_ns = 0.0  # time integrals over the step [x ns]
+    piece_ns = start_ns
+    while True:  # the step in pieces of constant Sabertooth power, split at the frames inside it
+        until_ns = min(ints[NEXT_PID_NS], end_ns)
+        torque_nm, current_a, voltage_v = _motor(ints[POWER], joint_speed_rad_s, fconst, friction_speed)
+        torque_ns += torque_nm * (until_ns - piece_ns)
+        current_ns += current_a * (until_ns - piece_ns)
+        voltage_ns += voltage_v * (until_ns - piece_ns)
+        if until_ns >= end_ns:
+            break
+        _read_encoder(ints, floats, joint_angle_rad + joint_speed_rad_s * (until_ns - start_ns) * 1e-9,
+                      fconst[COUNTS_PER_REV])
+        ints[TIME_NS] = piece_ns = until_ns
+        _pid_frame(ints, iconst)
+    span_ns = end_ns - start_ns
+    torque_nm = torque_ns / span_ns
+    sample[S_TIME] = start_ns * 1e-9
+    sample[S_ANGLE] = joint_angle_rad
+    sample[S_RPM] = joint_speed_rad_s * RPM_PER_RAD_S
+    sample[S_CURRENT] = current_ns / span_ns
+    sample[S_TORQUE] = torque_nm
+    sample[S_MECH_POWER] = torque_nm * joint_speed_rad_s
+    sample[S_VOLTAGE] = voltage_ns / span_ns
+    sample[S_POWER] = start_power
+    sample[S_TICKS] = start_ticks
+    sample[S_TARGET] = ints[PID + fw.TARGET]
+    ints[TIME_NS] = end_ns
+
+
+@njit(cache=True)
+def step_chains(ints, floats, iconst, fconst, dt_ns, dt_s, joint_angle_rad, joint_speed_rad_s, samples):
+    """``step_chain`` on each row of a craft's chains (one call for all: the interval's cost)."""
+    for k in range(ints.shape[0]):
+        step_chain(ints[k], floats[k], iconst, fconst, dt_ns, dt_s, joint_angle_rad[k], joint_speed_rad_s[k],
+                   samples[k])
+
+
+def step_ns(dt_s: float) -> int:
+    """A step's length on the firmware's clock [ns]; refuses what it cannot count."""
+    if not (math.isfinite(dt_s) and dt_s >= 1e-9):  # the firmware's clock counts nanoseconds
+        raise ConfigError(f"dt_s: must be a finite number >= 1e-9 s (got {dt_s!r})")
+    return round(dt_s * 1e9)
 
 
 def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: float,
@@ -145,55 +282,15 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     firmware's 33 ms clock, not the step's, sets the windows its PID counts ticks over (run at
     the next step's start, a frame would count 40 ms of ticks every sixth frame at 8 ms steps, a
     21 % error in the speed it regulates); the voltage it sets acts from then on."""
-    if not (math.isfinite(dt_s) and dt_s >= 1e-9):  # the firmware's clock counts nanoseconds
-        raise ConfigError(f"dt_s: must be a finite number >= 1e-9 s (got {dt_s!r})")
+    dt_ns = step_ns(dt_s)
     if not (math.isfinite(joint_angle_rad) and math.isfinite(joint_speed_rad_s)):
         # checked before anything moves, so the chain stays as it was
         raise ConfigError(f"joint_angle_rad, joint_speed_rad_s: must be finite "
                           f"(got {joint_angle_rad!r} rad, {joint_speed_rad_s!r} rad/s)")
-    state.encoder.advance(joint_angle_rad - state.joint_angle_rad)
-    state.joint_angle_rad = joint_angle_rad
-    _firmware_tick(params, state)
-    start_ns, start_power, start_ticks = state.time_ns, state.power, state.encoder.ticks
-    end_ns = start_ns + round(dt_s * 1e9)
-    drv = params.driver
-    # the bus sags by R_s I_bus, I_bus = duty x motor current: R_s appears as duty^2 R_s in series
-    c = params.motor.constants
-    # The torque is held over the step: below the motor speed that kinetic friction, back-driven
-    # through the gearbox (1 / efficiency), takes from the rotor's own inertia in one step, held
-    # friction would reverse the joint and leave it hunting about zero (0.02 rad/s at 2 ms), so it
-    # ramps to zero up to twice that speed, a viscous friction well inside a step's stability
-    # (0.8 rpm at the screw at 2 ms; ``run_on_joint`` also stops the joint at zero).
-    j_rotor = params.motor.rotor_inertia_kg_m2
-    friction_speed = (2.0 * dt_s * c.k_t_nm_a * c.friction_current_a / (c.efficiency * j_rotor)
-                      if j_rotor > 0.0 else 0.0)
-    torque_ns = current_ns = voltage_ns = 0.0  # time integrals over the step [x ns]
-    piece_ns = start_ns
-    while True:  # the step in pieces of constant Sabertooth power, split at the frames inside it
-        until_ns = min(state.next_pid_ns, end_ns)
-        voltage_v = power_to_voltage(state.power, drv.supply_v)
-        torque_nm, current_a = motor_torque_nm(voltage_v, joint_speed_rad_s, c,
-                                               duty(state.power) ** 2 * drv.source_resistance_ohm,
-                                               drv.current_limit_a, friction_speed)
-        torque_ns += torque_nm * (until_ns - piece_ns)
-        current_ns += current_a * (until_ns - piece_ns)
-        voltage_ns += voltage_v * (until_ns - piece_ns)
-        if until_ns >= end_ns:
-            break
-        angle_rad = joint_angle_rad + joint_speed_rad_s * (until_ns - start_ns) * 1e-9
-        state.encoder.advance(angle_rad - state.joint_angle_rad)
-        state.joint_angle_rad = angle_rad
-        state.time_ns = piece_ns = until_ns
-        _pid_frame(params, state)
-    span_ns = end_ns - start_ns
-    torque_nm = torque_ns / span_ns
-    sample = DriveSample(time_s=start_ns * 1e-9, screw_angle_rad=joint_angle_rad,
-                         screw_rpm=joint_speed_rad_s * RPM_PER_RAD_S, current_a=current_ns / span_ns,
-                         joint_torque_nm=torque_nm, mech_power_w=torque_nm * joint_speed_rad_s,
-                         voltage_v=voltage_ns / span_ns, power=start_power, encoder_ticks=start_ticks,
-                         target_ticks_per_frame=state.pid.target_ticks_per_frame)
-    state.time_ns = end_ns
-    return sample
+    sample = np.empty(SAMPLE_FIELDS)
+    step_chain(state.ints, state.floats, *params.kernel_constants, dt_ns, float(dt_s), float(joint_angle_rad),
+               float(joint_speed_rad_s), sample)
+    return DriveSample.of_row(sample)
 
 
 @dataclass

@@ -8,23 +8,38 @@ floor(total angle x CPR / 2 pi), i.e. edges sit at whole counts from the start p
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .slots import ArraySlot
 
 
-@dataclass
+@njit(cache=True)
+def count(ticks, fraction, angle_change_rad, counts_per_rev):
+    """(ticks, fraction) after an output-shaft rotation: the fraction accumulates the exact
+    count, its whole part moves to the ticks (module doc)."""
+    acc = fraction + angle_change_rad * counts_per_rev / (2.0 * math.pi)
+    whole = math.floor(acc)
+    return ticks + whole, acc - whole
+
+
 class EncoderState:
-    """Cumulative signed ticks (as ros_arduino_bridge's ``readEncoder``) and the fraction left."""
+    """Cumulative signed ticks (as ros_arduino_bridge's ``readEncoder``) and the fraction left:
+    named views of one-entry arrays (its own, or entries of a chain's state)."""
 
-    counts_per_rev: float
-    ticks: int = 0
-    fraction: float = 0.0
+    ticks = ArraySlot("_ticks", 0)
+    fraction = ArraySlot("_fraction", 0, float)
+
+    def __init__(self, counts_per_rev: float, ticks: int = 0, fraction: float = 0.0, *,
+                 ticks_at: np.ndarray | None = None, fraction_at: np.ndarray | None = None):
+        self.counts_per_rev = float(counts_per_rev)
+        self._ticks = np.array([ticks], np.int64) if ticks_at is None else ticks_at
+        self._fraction = np.array([fraction], float) if fraction_at is None else fraction_at
 
     def advance(self, angle_change_rad: float) -> int:
         """Add an output-shaft rotation; returns the new cumulative tick count."""
-        acc = self.fraction + angle_change_rad * self.counts_per_rev / (2.0 * math.pi)
-        whole = math.floor(acc)
-        self.ticks += whole
-        self.fraction = acc - whole
+        self.ticks, self.fraction = count(self.ticks, self.fraction, float(angle_change_rad), self.counts_per_rev)
         return self.ticks
 
     def angle_rad(self) -> float:

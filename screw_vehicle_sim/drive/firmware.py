@@ -22,11 +22,20 @@ truncating toward zero and assuming exactly 30 Hz frames.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from functools import cached_property
 
+import numpy as np
+from numba import njit
 from pydantic import Field
 
 from ..config import Params
+from .slots import ArraySlot
+
+# a PID channel's fields in its int64 array (``PidState``; rows of the chain's state)
+TARGET, ENCODER, PREV_ENC, PREV_INPUT, ITERM, OUTPUT, MOVING = range(7)
+PID_FIELDS = 7
+# the gains' array (``FirmwareParams.gains``)
+KP, KD, KI, KO, MAX_PWM = range(5)
 
 
 class FirmwareParams(Params):
@@ -45,77 +54,106 @@ class FirmwareParams(Params):
     def pid_interval_ns(self) -> int:
         return (1000 // self.pid_rate_hz) * 1_000_000  # integer ms, as the firmware computes it
 
+    @cached_property
+    def gains(self) -> np.ndarray:
+        """(5,) int64: KP, KD, KI, KO, MAX_PWM, as the kernels take them."""
+        return np.array([self.kp, self.kd, self.ki, self.ko, self.max_pwm], np.int64)
 
-@dataclass
+
 class PidState:
-    """``SetPointInfo`` of one motor, plus the firmware's ``moving`` flag."""
+    """``SetPointInfo`` of one motor, plus the firmware's ``moving`` flag: named views of an
+    int64 array of ``PID_FIELDS`` (its own, or a row of a chain's state that the kernels step)."""
 
-    target_ticks_per_frame: int = 0
-    encoder: int = 0
-    prev_enc: int = 0
-    prev_input: int = 0
-    iterm: int = 0
-    output: int = 0
-    moving: bool = False
+    target_ticks_per_frame = ArraySlot("fields", TARGET)
+    encoder = ArraySlot("fields", ENCODER)
+    prev_enc = ArraySlot("fields", PREV_ENC)
+    prev_input = ArraySlot("fields", PREV_INPUT)
+    iterm = ArraySlot("fields", ITERM)
+    output = ArraySlot("fields", OUTPUT)
+    moving = ArraySlot("fields", MOVING, bool)
+
+    def __init__(self, target_ticks_per_frame: int = 0, moving: bool = False, *, fields: np.ndarray | None = None):
+        self.fields = np.zeros(PID_FIELDS, np.int64) if fields is None else fields
+        if fields is None:
+            self.target_ticks_per_frame, self.moving = target_ticks_per_frame, moving
+
+    def __eq__(self, other):
+        return isinstance(other, PidState) and np.array_equal(self.fields, other.fields)
+
+    def __repr__(self):
+        return (f"PidState(target_ticks_per_frame={self.target_ticks_per_frame}, encoder={self.encoder}, "
+                f"prev_enc={self.prev_enc}, prev_input={self.prev_input}, iterm={self.iterm}, "
+                f"output={self.output}, moving={self.moving})")
 
 
-def c_div(a: int, b: int) -> int:
+@njit(cache=True)
+def c_div(a, b):
     """C integer division (truncates toward zero; Python's // floors)."""
     q = abs(a) // abs(b)
     return q if (a >= 0) == (b >= 0) else -q
 
 
-def reset_pid(s: PidState, encoder_ticks: int) -> None:
-    """``resetPID()``."""
-    s.target_ticks_per_frame = 0
-    s.encoder = s.prev_enc = encoder_ticks
-    s.output = s.prev_input = s.iterm = 0
+@njit(cache=True)
+def reset_pid(pid, encoder_ticks):
+    """``resetPID()`` of the fields ``pid``."""
+    pid[TARGET] = 0
+    pid[ENCODER] = encoder_ticks
+    pid[PREV_ENC] = encoder_ticks
+    pid[OUTPUT] = 0
+    pid[PREV_INPUT] = 0
+    pid[ITERM] = 0
 
 
-def do_pid(p: FirmwareParams, s: PidState) -> None:
-    """``doPID()``: one frame of the incremental PID, on integers."""
-    inp = s.encoder - s.prev_enc
-    error = s.target_ticks_per_frame - inp
-    output = c_div(p.kp * error - p.kd * (inp - s.prev_input) + s.iterm, p.ko)
-    s.prev_enc = s.encoder
-    output += s.output
-    if output >= p.max_pwm:
-        output = p.max_pwm
-    elif output <= -p.max_pwm:
-        output = -p.max_pwm
+@njit(cache=True)
+def do_pid(pid, gains):
+    """``doPID()``: one frame of the incremental PID, on integers (module doc)."""
+    inp = pid[ENCODER] - pid[PREV_ENC]
+    error = pid[TARGET] - inp
+    output = c_div(gains[KP] * error - gains[KD] * (inp - pid[PREV_INPUT]) + pid[ITERM], gains[KO])
+    pid[PREV_ENC] = pid[ENCODER]
+    output += pid[OUTPUT]
+    max_pwm = gains[MAX_PWM]
+    if output >= max_pwm:
+        output = max_pwm
+    elif output <= -max_pwm:
+        output = -max_pwm
     else:
-        s.iterm += p.ki * error  # integrate only while unsaturated (anti-windup)
-    s.output = output
-    s.prev_input = inp
+        pid[ITERM] += gains[KI] * error  # integrate only while unsaturated (anti-windup)
+    pid[OUTPUT] = output
+    pid[PREV_INPUT] = inp
 
 
-def update_pid(p: FirmwareParams, s: PidState, encoder_ticks: int) -> int | None:
-    """``updatePID()``: the new PWM, or None when not moving (motors keep their last setting)."""
-    s.encoder = encoder_ticks
-    if not s.moving:
-        if s.prev_input != 0:  # reset once after a stop, to avoid a start-up spike
-            reset_pid(s, encoder_ticks)
-        return None
-    do_pid(p, s)
-    return s.output
+@njit(cache=True)
+def update_pid(pid, gains, encoder_ticks):
+    """``updatePID()``: whether the motor is moving, in which case its new PWM is
+    ``pid[OUTPUT]`` (when not, the motors keep their last setting)."""
+    pid[ENCODER] = encoder_ticks
+    if pid[MOVING] == 0:
+        if pid[PREV_INPUT] != 0:  # reset once after a stop, to avoid a start-up spike
+            reset_pid(pid, encoder_ticks)
+        return False
+    do_pid(pid, gains)
+    return True
 
 
-def motor_speeds_command(s: PidState, ticks_per_frame: int, encoder_ticks: int) -> bool:
+@njit(cache=True)
+def motor_speeds_command(pid, ticks_per_frame, encoder_ticks):
     """The ``m`` command for this motor; returns whether the motor now runs (``moving``)."""
     if ticks_per_frame == 0:  # a single chain treats 0 as "m 0 0": stop and reset
-        reset_pid(s, encoder_ticks)
-        s.moving = False
+        reset_pid(pid, encoder_ticks)
+        pid[MOVING] = 0
     else:
-        s.moving = True
-    s.target_ticks_per_frame = int(ticks_per_frame)
-    return s.moving
+        pid[MOVING] = 1
+    pid[TARGET] = ticks_per_frame
+    return pid[MOVING] != 0
 
 
-def auto_stop(s: PidState, encoder_ticks: int) -> None:
+@njit(cache=True)
+def auto_stop(pid, encoder_ticks):
     """AUTO_STOP: motors to 0, ``moving = 0``. The firmware resets the PID on its next frame; we
     reset at once (same effect) so the set-point reads 0 immediately."""
-    s.moving = False
-    reset_pid(s, encoder_ticks)
+    pid[MOVING] = 0
+    reset_pid(pid, encoder_ticks)
 
 
 def host_ticks_per_frame(rpm: float, counts_per_rev: float, host_loop_rate_hz: float) -> int:
@@ -123,6 +161,7 @@ def host_ticks_per_frame(rpm: float, counts_per_rev: float, host_loop_rate_hz: f
     return int(rpm / 60.0 * counts_per_rev / host_loop_rate_hz)
 
 
-def pwm_to_power(pwm: int, max_pwm: int) -> int:
+@njit(cache=True)
+def pwm_to_power(pwm, max_pwm):
     """Firmware PWM (+-MAX_PWM) -> Sabertooth power (+-127), in C integer arithmetic."""
     return c_div(pwm * 127, max_pwm)

@@ -24,6 +24,7 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+from numba import njit
 from pydantic import Field, model_validator
 
 from ..config import Params
@@ -118,20 +119,30 @@ def motor_torque_nm(voltage_v: float, shaft_speed_rad_s: float, c: MotorConstant
     through the driver); ``current_limit_a``: the driver holds the current under it;
     ``friction_speed_rad_s``: motor-shaft speed below which the kinetic friction ramps down to
     zero in proportion (``chain.step``: what an explicit step needs to not reverse the rotor)."""
-    w_m = c.gear_ratio * shaft_speed_rad_s
-    current_a = (voltage_v - c.k_e_v_s_rad * w_m) / (c.resistance_ohm + series_resistance_ohm)
-    if current_limit_a is not None and abs(current_a) > current_limit_a:
+    return torque_and_current(float(voltage_v), float(shaft_speed_rad_s), c.resistance_ohm, c.k_e_v_s_rad,
+                              c.k_t_nm_a, c.friction_current_a, c.gear_ratio, c.efficiency,
+                              float(series_resistance_ohm), math.inf if current_limit_a is None else current_limit_a,
+                              float(friction_speed_rad_s))
+
+
+@njit(cache=True)
+def torque_and_current(voltage_v, shaft_speed_rad_s, resistance_ohm, k_e, k_t, friction_current_a, gear_ratio,
+                       efficiency, series_resistance_ohm, current_limit_a, friction_speed_rad_s):
+    """``motor_torque_nm`` of the constants one by one (the drive chain's kernel; no limit: inf)."""
+    w_m = gear_ratio * shaft_speed_rad_s
+    current_a = (voltage_v - k_e * w_m) / (resistance_ohm + series_resistance_ohm)
+    if abs(current_a) > current_limit_a:
         current_a = math.copysign(current_limit_a, current_a)
     if w_m != 0.0:
-        friction_a = c.friction_current_a * min(1.0, abs(w_m) / friction_speed_rad_s) if friction_speed_rad_s > 0.0 \
-            else c.friction_current_a
-        tau_m = c.k_t_nm_a * (current_a - math.copysign(friction_a, w_m))
+        friction_a = friction_current_a * min(1.0, abs(w_m) / friction_speed_rad_s) if friction_speed_rad_s > 0.0 \
+            else friction_current_a
+        tau_m = k_t * (current_a - math.copysign(friction_a, w_m))
     else:
         # At rest friction is static: it cancels the electromagnetic torque up to k_t I_0.
-        excess_a = max(abs(current_a) - c.friction_current_a, 0.0)
-        tau_m = c.k_t_nm_a * math.copysign(excess_a, current_a)
+        excess_a = max(abs(current_a) - friction_current_a, 0.0)
+        tau_m = k_t * math.copysign(excess_a, current_a)
     driving = tau_m * w_m >= 0.0
-    ratio = c.gear_ratio * (c.efficiency if driving else 1.0 / c.efficiency)
+    ratio = gear_ratio * (efficiency if driving else 1.0 / efficiency)
     return ratio * tau_m, current_a
 
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Literal
 
+from numba import njit
 from pydantic import Field
 
 from ..config import Params
@@ -43,9 +44,11 @@ class SabertoothParams(Params):
     current_limit_a: float | None = Field(None, gt=0.0, le=100.0)
 
 
-def clamp_power(power: int) -> int:
-    """Clamp a signed power to the DE library's +-126."""
-    return max(-LIBRARY_LIMIT, min(LIBRARY_LIMIT, int(power)))
+@njit(cache=True)
+def clamp_power(power):
+    """Clamp a signed power to the DE library's +-126: the power ``motor_packet`` sends, as
+    ``parse_packet`` and ``signed_power`` read it back (tested over the whole range)."""
+    return max(-LIBRARY_LIMIT, min(LIBRARY_LIMIT, power))
 
 
 def packet(address: int, command: int, data: int) -> bytes:
@@ -59,7 +62,7 @@ def packet(address: int, command: int, data: int) -> bytes:
 
 def motor_packet(address: int, motor: int, power: int) -> bytes:
     """Packet for ``Sabertooth::motor(motor, power)``, power in [-127, 127] clamped to +-126."""
-    power = clamp_power(power)
+    power = clamp_power(int(power))
     command = (4 if motor == 2 else 0) + (1 if power < 0 else 0)
     return packet(address, command, abs(power))
 
@@ -84,11 +87,13 @@ def signed_power(command: int, data: int) -> tuple[int, int]:
     return motor, sign * data
 
 
-def power_to_voltage(power: int, supply_v: float) -> float:
+@njit(cache=True)
+def power_to_voltage(power, supply_v):
     """Average motor voltage of a signed power (linear PWM): quantized in steps of supply/127."""
     return supply_v * power / FULL_SCALE
 
 
-def duty(power: int) -> float:
+@njit(cache=True)
+def duty(power):
     """PWM duty cycle of a signed power, in [0, 1]."""
     return abs(power) / FULL_SCALE
