@@ -24,13 +24,14 @@ from abc import ABC, abstractmethod
 from typing import Callable, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from .craft.assembly import CraftModel, build_craft
 from .craft.coupling import CoupledCraft, ExternalLoad, dem_terrain, part_pose
 from .craft.drives import CraftDrives
 from .craft.rigid_body import initial_state
 from .dem.bed import BedParams, SettledBed, prepare_bed
-from .dem.integrate import place_elements, quat_matrix, rotation_matrix
+from .dem.integrate import mat_vec3, place_elements, quat_matrix, rotation_matrix
 from .dem.moving_window import MovingWindow
 from .dem.params import gravity_vector, material_table
 from .dem.simulation import DemSimulation, resolve_timestep
@@ -64,6 +65,40 @@ class CraftSample(NamedTuple):
     encoder_ticks: np.ndarray  # cumulative, integer
     rpm_setpoint: np.ndarray  # what the firmware is holding (0 after its watchdog stopped it)
     n_particles: int
+
+
+# ``CraftSample``'s array fields, in order
+SAMPLE_ARRAYS = CraftSample._fields[1:-1]
+
+
+def sample_columns(n_rows: int, n_screws: int) -> dict[str, np.ndarray]:
+    """Arrays of ``n_rows`` samples' array fields (``CraftSimulation.sample_into`` writes a row)."""
+    shapes = dict(position_m=(3,), orientation=(4,), velocity_m_s=(3,), angular_velocity_rad_s=(3,),
+                  markers_m=(3, 3))
+    return {name: np.zeros((n_rows, *shapes.get(name, (n_screws,))), np.int64 if name == "encoder_ticks" else float)
+            for name in SAMPLE_ARRAYS}
+
+
+@njit(cache=True)
+def write_sample(row, x, q, v, w, markers_body, drive_rows, setpoints, signs, position, orientation, velocity,
+                 angular_velocity, markers, angle, rpm, torque, current, power, ticks, rpm_setpoint):
+    """Row ``row`` of a sample's arrays: the chassis pose, the markers in the world and each screw's
+    figures from its chain's latest sample (``drive_rows``, NaN before the first step: zeros) in
+    the forward sense (``signs``; module doc)."""
+    position[row], orientation[row], velocity[row], angular_velocity[row] = x, q, v, w
+    R = rotation_matrix(q)
+    for m in range(markers_body.shape[0]):
+        markers[row, m] = mat_vec3(R, markers_body[m]) + x
+    stepped = not np.isnan(drive_rows[0, 0])
+    for k in range(signs.shape[0]):
+        d, sign = drive_rows[k], signs[k]
+        angle[row, k] = sign * d[S_ANGLE] if stepped else 0.0
+        rpm[row, k] = sign * d[S_RPM] if stepped else 0.0
+        torque[row, k] = sign * d[S_TORQUE] if stepped else 0.0
+        current[row, k] = abs(d[S_CURRENT]) if stepped else 0.0
+        power[row, k] = d[S_MECH_POWER] if stepped else 0.0
+        ticks[row, k] = np.int64(sign) * np.int64(d[S_TICKS]) if stepped else 0
+        rpm_setpoint[row, k] = sign * setpoints[k]
 
 
 class CraftSimulation(ABC):
@@ -124,21 +159,19 @@ class CraftSimulation(ABC):
         """Chassis centre of mass, orientation (w, x, y, z), velocity, angular velocity (world)."""
 
     def sample(self) -> CraftSample:
+        columns = sample_columns(1, len(self.signs))
+        self.sample_into(columns, 0)
+        return CraftSample(self.time_s, *(columns[name][0] for name in SAMPLE_ARRAYS), self.n_particles)
+
+    def sample_into(self, columns: dict[str, np.ndarray], row: int) -> None:
+        """Write the array fields of ``sample()`` into row ``row`` of ``columns`` (the arrays of
+        ``sample_columns``: a run's recording, written in place every interval)."""
         x, q, v, w = self._pose()
-        drives = self.drives
-        if not drives.stepped:  # before the first step
-            zeros = np.zeros(len(self.signs))
-            angle = rpm = torque = current = power = zeros
-            ticks = np.zeros(len(self.signs), np.int64)
-        else:  # (the chains' latest samples, a row a screw: every figure a new array)
-            rows, signs = drives.last, self.signs
-            angle, rpm, torque = signs * rows[:, S_ANGLE], signs * rows[:, S_RPM], signs * rows[:, S_TORQUE]
-            current, power = np.abs(rows[:, S_CURRENT]), rows[:, S_MECH_POWER].copy()
-            ticks = signs.astype(np.int64) * rows[:, S_TICKS].astype(np.int64)
-        markers = self.model.markers_m @ rotation_matrix(q).T + x
-        setpoint = self.signs * drives.floats[:, chain.RPM_SETPOINT]
-        return CraftSample(self.time_s, x.copy(), q.copy(), v.copy(), w.copy(), markers, angle, rpm,
-                           torque, current, power, ticks, setpoint, self.n_particles)
+        c = columns
+        write_sample(row, x, q, v, w, self.model.markers_m, self.drives.last, self.drives.floats[:, chain.RPM_SETPOINT],
+                     self.signs, c["position_m"], c["orientation"], c["velocity_m_s"], c["angular_velocity_rad_s"],
+                     c["markers_m"], c["screw_angle_rad"], c["screw_rpm"], c["screw_torque_nm"], c["screw_current_a"],
+                     c["screw_power_w"], c["encoder_ticks"], c["rpm_setpoint"])
 
     @property
     def n_particles(self) -> int:

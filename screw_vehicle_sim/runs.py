@@ -34,7 +34,7 @@ from .analysis.steady import SteadyParams, SteadyState, no_slip_velocity_m_s, st
 from .config import Params, load
 from .craft.assembly import CraftParams
 from .craft.geometry import screw_preset
-from .craft_sim import ExternalLoadOf, bed_at_gravity, terrain_simulation  # noqa: F401 (bed_at_gravity: public)
+from .craft_sim import ExternalLoadOf, bed_at_gravity, sample_columns, terrain_simulation  # noqa: F401 (bed_at_gravity: public)
 from .dem.bed import BedParams, SettledBed
 from .dem.moving_window import MovingWindowParams
 from .dem.params import GRAVITY_PRESETS_M_S2, MaterialsParams, materials_from_file
@@ -256,16 +256,27 @@ def git_revision() -> str:
 # --------------------------------------------------------------------------- the run
 
 class _Recorder:
-    def __init__(self):
-        self.rows: dict[str, list] = {}
+    """A run's series, one row an interval, in arrays allocated for the whole run: the craft's
+    sample written in place (``CraftSimulation.sample_into``) and the run's own figures beside it."""
 
-    def add(self, **values):
+    def __init__(self, n_rows: int, n_screws: int):
+        self.columns = sample_columns(n_rows, n_screws)
+        self.n = 0  # rows complete (a row cut short by Ctrl-C is not counted)
+
+    def add(self, sim, **values):
+        """Row ``n``: the craft's sample now and ``values`` (numbers or arrays, each its own column)."""
+        row = self.n
+        sim.sample_into(self.columns, row)
         for k, v in values.items():
-            self.rows.setdefault(k, []).append(v.copy() if isinstance(v, np.ndarray) else v)
+            column = self.columns.get(k)
+            if column is None:
+                self.columns[k] = column = np.zeros((len(self.columns["position_m"]), *np.shape(v)),
+                                                    np.result_type(v))
+            column[row] = v
+        self.n = row + 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        n = min((len(v) for v in self.rows.values()), default=0)  # an add cut short by Ctrl-C leaves a partial row
-        return {k: np.asarray(v[:n]) for k, v in self.rows.items()}
+        return {k: v[:self.n].copy() for k, v in self.columns.items() if k != "screw_angle_rad"}
 
 
 def yaw_rad(q) -> np.ndarray:
@@ -347,7 +358,8 @@ def run(config: RunConfig, *, progress: bool = True, bed: SettledBed | None = No
         raise ConfigError("checkpoint: a run with an external load cannot be checkpointed")
     revision = git_revision()  # now: a worker's first run would otherwise take it when it ends
     sim = terrain_simulation(config, bed=bed, progress=progress, external_load=external_load)
-    state = _RunProgress(config, sim, _Recorder(), revision, next_command_s=rp.motor_start_s)
+    rec = _Recorder(_n_intervals(config, sim), len(sim.signs))
+    state = _RunProgress(config, sim, rec, revision, next_command_s=rp.motor_start_s)
     return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
 
 
@@ -360,13 +372,17 @@ def resume_run(checkpoint, *, progress: bool = True, keep_on_interrupt: bool = F
     return _protocol(state, progress, keep_on_interrupt, checkpoint, checkpoint_every_s)
 
 
+def _n_intervals(config: RunConfig, sim) -> int:
+    return int(math.ceil(config.run.duration_s / sim.interval_s - 1e-9))
+
+
 def _protocol(state: _RunProgress, progress: bool, keep_on_interrupt: bool, checkpoint,
               checkpoint_every_s: float) -> RunResult:
     """The protocol's loop (module doc, 3-4) from where ``state`` stands, and the summary."""
     config, sim, rec = state.config, state.sim, state.rec
     rp = config.run
     craft, model = sim.craft, sim.model
-    n_intervals = int(math.ceil(rp.duration_s / sim.interval_s - 1e-9))
+    n_intervals = _n_intervals(config, sim)
     if state.intervals_done == 0:
         log.info("run: %s at %g rpm, g = %g m/s^2, %.3g s = %d coupling intervals of %.3g s on terrain %s, "
                  "%d particles", config.craft.screw, rp.rpm, rp.gravity_m_s2, rp.duration_s, n_intervals,
@@ -384,17 +400,11 @@ def _protocol(state: _RunProgress, progress: bool, keep_on_interrupt: bool, chec
             state.next_command_s += rp.command_period_s
         try:
             sim.step()
-            s = sim.sample()
-            rec.add(time_s=s.time_s, position_m=s.position_m, orientation=s.orientation,
-                    velocity_m_s=s.velocity_m_s, angular_velocity_rad_s=s.angular_velocity_rad_s,
-                    screw_rpm=s.screw_rpm, screw_torque_nm=s.screw_torque_nm, screw_current_a=s.screw_current_a,
-                    screw_power_w=s.screw_power_w, encoder_ticks=s.encoder_ticks, rpm_setpoint=s.rpm_setpoint,
-                    markers_m=s.markers_m, grain_force_n=craft.last_wrench[:3],
-                    part_force_n=craft.last_part_force, n_particles=s.n_particles,
-                    wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
+            rec.add(sim, time_s=sim.time_s, grain_force_n=craft.last_wrench[:3], part_force_n=craft.last_part_force,
+                    n_particles=sim.n_particles, wall_s=time.perf_counter() - wall0, **sim.terrain_counters())
         except (TimestepError, KeyboardInterrupt) as err:  # keep what was recorded before it
             interrupted = isinstance(err, KeyboardInterrupt)
-            if not rec.rows or (interrupted and not keep_on_interrupt):
+            if not rec.n or (interrupted and not keep_on_interrupt):
                 raise
             failure = (f"interrupted by the user (KeyboardInterrupt) at t = {sim.time_s:.4g} s" if interrupted
                        else str(err))
@@ -411,10 +421,11 @@ def _protocol(state: _RunProgress, progress: bool, keep_on_interrupt: bool, chec
             last_save = now = time.perf_counter()
         if progress and (now - last_log >= rp.log_every_s or k == n_intervals - 1):
             last_log = now
+            c, i = rec.columns, rec.n - 1
             log.info("t = %.3f / %.3g s | real-time factor %.3g | %d particles | x = %.1f mm, v = %.1f mm/s, "
-                     "screw rpm %.1f / %.1f", s.time_s, rp.duration_s, s.time_s / (now - wall0),
-                     s.n_particles, 1e3 * (s.position_m[0] - x0[0]), 1e3 * s.velocity_m_s[0],
-                     s.screw_rpm[0], s.screw_rpm[1])
+                     "screw rpm %.1f / %.1f", c["time_s"][i], rp.duration_s, c["time_s"][i] / (now - wall0),
+                     c["n_particles"][i], 1e3 * (c["position_m"][i, 0] - x0[0]), 1e3 * c["velocity_m_s"][i, 0],
+                     c["screw_rpm"][i, 0], c["screw_rpm"][i, 1])
     series = rec.arrays()
     series["yaw_rad"] = np.unwrap(yaw_rad(series["orientation"]))
     wall_s = time.perf_counter() - wall0
