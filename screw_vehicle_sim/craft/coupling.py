@@ -7,7 +7,7 @@ Every coupling interval:
      last rigid-body state (kinematic meshes) and averages the particles' wrench over them (an
      impulse-consistent mean, not a last sample); the RFT terrain (``terrain.rft``) evaluates
      its tractions once and also returns their damping matrix (-d wrench / d twist) per mesh;
-  2. the rigid-body step (``rigid_body.step``) takes that mean wrench, the motors' torques
+  2. the rigid-body step (``rigid_body.advance``) takes that mean wrench, the motors' torques
      and gravity over the interval. Where the terrain gives a damping matrix ``C`` (RFT: a
      stiff, nearly rate-independent resistance), the wrench is first made linearly implicit:
      in the generalised velocities u = (v, omega, phidot) with mass matrix M, the change
@@ -287,8 +287,9 @@ class CoupledCraft:
     def coupling_interval_s(self) -> float:
         return self.terrain.interval_s
 
-    def _place_meshes(self):
-        self.placement = MeshPlacement(*self.frames.poses(self.state, self.inertia))
+    def _place_meshes(self, poses=None):
+        """Put the meshes where the state has its parts (``poses``: the parts' ``frames`` if known)."""
+        self.placement = MeshPlacement(*(self.frames.poses(self.state, self.inertia) if poses is None else poses))
         # rows of arrays made anew each interval: no mesh shares its pose arrays with another
         for mesh, *pose in zip(self.meshes, self.placement.position, self.placement.orientation,
                                self.placement.velocity, self.placement.angular_velocity):
@@ -382,10 +383,10 @@ class CoupledCraft:
             q_external = (np.zeros(6 + k) if self.external_load is None
                           else np.asarray(self.external_load(self.state, self.inertia), float))
             q = self._terrain_load(motor, q_external)
-            total = q + q_external
-            self.state = rb.step(self.state, self.inertia, self.coupling_interval_s, total[:3], total[3:6], total[6:],
-                                 motor, self._gravity)
+            f = self.frames
+            self.state, poses = rb.advance(self.state, self.inertia, self.coupling_interval_s, q + q_external, motor,
+                                           self._gravity, f.rotor_of, f.offset_m, f.orientation)
             self.last_wrench = q[:6]
             self.last_rotor_torque = q[6:]
             self.last_motor_torque = motor
-            self._place_meshes()
+            self._place_meshes(poses)

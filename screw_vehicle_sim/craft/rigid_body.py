@@ -106,6 +106,20 @@ def _axes_world(R, inertia: CraftInertia) -> np.ndarray:
 
 
 @njit(cache=True)
+def world_inertia(R, inertia_body):
+    """R I R^T: a body-frame inertia in the world frame."""
+    RI = np.zeros((3, 3))
+    for r in range(3):
+        for t in range(3):
+            RI[r, t] = R[r, 0] * inertia_body[0, t] + R[r, 1] * inertia_body[1, t] + R[r, 2] * inertia_body[2, t]
+    out = np.zeros((3, 3))
+    for r in range(3):
+        for t in range(3):
+            out[r, t] = RI[r, 0] * R[t, 0] + RI[r, 1] * R[t, 1] + RI[r, 2] * R[t, 2]
+    return out
+
+
+@njit(cache=True)
 def free_inertia(q, inertia_body, axes_body, J, JG):
     """(I_w - sum c_k J_k a_k a_k^T, the world axes a (k, 3)): the inertia that omega sees once
     the rotor momenta are given. (Written out: numpy's products of 3 x 3 matrices call BLAS, whose
@@ -115,14 +129,7 @@ def free_inertia(q, inertia_body, axes_body, J, JG):
     a = np.zeros((k, 3))
     for j in range(k):
         a[j] = mat_vec3(R, axes_body[j])
-    RI = np.zeros((3, 3))
-    for r in range(3):
-        for t in range(3):
-            RI[r, t] = R[r, 0] * inertia_body[0, t] + R[r, 1] * inertia_body[1, t] + R[r, 2] * inertia_body[2, t]
-    free = np.zeros((3, 3))
-    for r in range(3):
-        for t in range(3):
-            free[r, t] = RI[r, 0] * R[t, 0] + RI[r, 1] * R[t, 1] + RI[r, 2] * R[t, 2]
+    free = world_inertia(R, inertia_body)
     for j in range(k):
         c = J[j] * J[j] / JG[j]
         for r in range(3):
@@ -213,6 +220,30 @@ def step(state: CraftState, inertia: CraftInertia, dt: float, force_n, torque_nm
     return CraftState(x, q, v, H, s, phi, state.time_s + dt, omega, phidot)
 
 
+def advance(state: CraftState, inertia: CraftInertia, dt: float, load, motor_torque_nm, gravity_m_s2,
+            rotor_of, offset, orientation):
+    """``step`` under the generalised load (6 + k,) (force, torque about the centre of mass, each
+    rotor's external axial torque), and the new ``frames`` of the parts at ``rotor_of``,
+    ``offset``, ``orientation``, in one compiled call: (state, (positions, orientations,
+    velocities, angular velocities))."""
+    ia = inertia.arrays
+    x, q, v, H, s, phi, omega, phidot, *poses = _advance(
+        state.x, state.q, state.v, state.H, state.s, state.phi, float(dt), float(inertia.mass_kg), load,
+        motor_torque_nm, gravity_m_s2, ia.inertia_body, ia.axes_body, ia.J, ia.JG, rotor_of, offset, orientation,
+        ia.joints_body)
+    return CraftState(x, q, v, H, s, phi, state.time_s + dt, omega, phidot), poses
+
+
+@njit(cache=True)
+def _advance(x, q, v, H, s, phi, dt, mass, load, motor_torque, gravity, inertia_body, axes_body, J, JG, rotor_of,
+             offset, orientation, joints_body):
+    x1, q1, v1, H1, s1, phi1, omega1, phidot1 = _step(x, q, v, H, s, phi, dt, mass, load[:3], load[3:6], load[6:],
+                                                      motor_torque, gravity, inertia_body, axes_body, J, JG)
+    pos, quat, vel, ang = frames(x1, q1, v1, omega1, phi1, phidot1, rotor_of, offset, orientation, axes_body,
+                                 joints_body)
+    return x1, q1, v1, H1, s1, phi1, omega1, phidot1, pos, quat, vel, ang
+
+
 @njit(cache=True)
 def frames(x, q, v, omega, phi, phidot, rotor_of, offset, orientation, axes_body, joints_body):
     """World (positions (n, 3), orientations (n, 4), velocities (n, 3), angular velocities
@@ -265,15 +296,22 @@ def mass_matrix(state: CraftState, inertia: CraftInertia) -> np.ndarray:
     """The (6 + k) square matrix M of KE = 1/2 u^T M u in u = (v, omega, phidot) (module doc):
     M u = (momentum, H, s)."""
     ia = inertia.arrays
-    R = quat_matrix(state.q)
-    a = _axes_world(R, inertia)
-    k = len(ia.J)
+    return _mass_matrix(state.q, float(inertia.mass_kg), ia.inertia_body, ia.axes_body, ia.J, ia.JG)
+
+
+@njit(cache=True)
+def _mass_matrix(q, mass, inertia_body, axes_body, J, JG):
+    R = rotation_matrix(q)
+    k = J.shape[0]
     M = np.zeros((6 + k, 6 + k))
-    M[:3, :3] = inertia.mass_kg * np.eye(3)
-    M[3:6, 3:6] = R @ ia.inertia_body @ R.T
-    M[3:6, 6:] = (ia.J[:, None] * a).T
-    M[6:, 3:6] = ia.J[:, None] * a
-    M[6:, 6:] = np.diag(ia.JG)
+    for r in range(3):
+        M[r, r] = mass
+    M[3:6, 3:6] = world_inertia(R, inertia_body)
+    for j in range(k):
+        a = mat_vec3(R, axes_body[j])
+        for r in range(3):
+            M[3 + r, 6 + j] = M[6 + j, 3 + r] = J[j] * a[r]
+        M[6 + j, 6 + j] = JG[j]
     return M
 
 
