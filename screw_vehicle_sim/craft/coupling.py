@@ -186,9 +186,17 @@ class MeshPlacement:
     orientation: np.ndarray
     velocity: np.ndarray
     angular_velocity: np.ndarray
+    twist: np.ndarray | None = None  # (n, 6) velocity and angular velocity side by side, if they are
+
+    @classmethod
+    def of_poses(cls, poses: np.ndarray) -> "MeshPlacement":
+        """Of the (n, 13) rows ``rigid_body.advance`` gives (views of it)."""
+        return cls(poses[:, 0:3], poses[:, 3:7], poses[:, 7:10], poses[:, 10:13], poses[:, 7:13])
 
     def twists(self) -> np.ndarray:
         """(n, 6): velocity, angular velocity."""
+        if self.twist is not None:
+            return self.twist
         return np.concatenate((self.velocity, self.angular_velocity), axis=1)
 
 
@@ -288,8 +296,10 @@ class CoupledCraft:
         return self.terrain.interval_s
 
     def _place_meshes(self, poses=None):
-        """Put the meshes where the state has its parts (``poses``: the parts' ``frames`` if known)."""
-        self.placement = MeshPlacement(*(self.frames.poses(self.state, self.inertia) if poses is None else poses))
+        """Put the meshes where the state has its parts (``poses``: the parts' (n, 13) of
+        ``rigid_body.advance`` if known)."""
+        self.placement = (MeshPlacement(*self.frames.poses(self.state, self.inertia)) if poses is None
+                          else MeshPlacement.of_poses(poses))
         # rows of arrays made anew each interval: no mesh shares its pose arrays with another
         for mesh, *pose in zip(self.meshes, self.placement.position, self.placement.orientation,
                                self.placement.velocity, self.placement.angular_velocity):

@@ -224,24 +224,34 @@ def advance(state: CraftState, inertia: CraftInertia, dt: float, load, motor_tor
             rotor_of, offset, orientation):
     """``step`` under the generalised load (6 + k,) (force, torque about the centre of mass, each
     rotor's external axial torque), and the new ``frames`` of the parts at ``rotor_of``,
-    ``offset``, ``orientation``, in one compiled call: (state, (positions, orientations,
-    velocities, angular velocities))."""
+    ``offset``, ``orientation``, in one compiled call: (state, poses (n, 13): each part's
+    position, orientation, velocity and angular velocity, world). The state's arrays are views
+    of one array and the poses one array (a new array costs the call more than its arithmetic)."""
     ia = inertia.arrays
-    x, q, v, H, s, phi, omega, phidot, *poses = _advance(
-        state.x, state.q, state.v, state.H, state.s, state.phi, float(dt), float(inertia.mass_kg), load,
-        motor_torque_nm, gravity_m_s2, ia.inertia_body, ia.axes_body, ia.J, ia.JG, rotor_of, offset, orientation,
-        ia.joints_body)
-    return CraftState(x, q, v, H, s, phi, state.time_s + dt, omega, phidot), poses
+    packed, poses = _advance(state.x, state.q, state.v, state.H, state.s, state.phi, float(dt), float(inertia.mass_kg),
+                             load, motor_torque_nm, gravity_m_s2, ia.inertia_body, ia.axes_body, ia.J, ia.JG,
+                             rotor_of, offset, orientation, ia.joints_body)
+    k = len(ia.J)
+    return CraftState(packed[0:3], packed[3:7], packed[7:10], packed[10:13], packed[16:16 + k],
+                      packed[16 + k:16 + 2 * k], state.time_s + dt, packed[13:16], packed[16 + 2 * k:]), poses
 
 
 @njit(cache=True)
 def _advance(x, q, v, H, s, phi, dt, mass, load, motor_torque, gravity, inertia_body, axes_body, J, JG, rotor_of,
              offset, orientation, joints_body):
+    """(x, q, v, H, omega, s, phi, phidot) of the state after ``_step`` packed in one array, and its
+    ``frames`` (n, 13)."""
     x1, q1, v1, H1, s1, phi1, omega1, phidot1 = _step(x, q, v, H, s, phi, dt, mass, load[:3], load[3:6], load[6:],
                                                       motor_torque, gravity, inertia_body, axes_body, J, JG)
+    k = s.shape[0]
+    packed = np.empty(16 + 3 * k)
+    packed[0:3], packed[3:7], packed[7:10], packed[10:13], packed[13:16] = x1, q1, v1, H1, omega1
+    packed[16:16 + k], packed[16 + k:16 + 2 * k], packed[16 + 2 * k:] = s1, phi1, phidot1
     pos, quat, vel, ang = frames(x1, q1, v1, omega1, phi1, phidot1, rotor_of, offset, orientation, axes_body,
                                  joints_body)
-    return x1, q1, v1, H1, s1, phi1, omega1, phidot1, pos, quat, vel, ang
+    poses = np.empty((pos.shape[0], 13))
+    poses[:, 0:3], poses[:, 3:7], poses[:, 7:10], poses[:, 10:13] = pos, quat, vel, ang
+    return packed, poses
 
 
 @njit(cache=True)
