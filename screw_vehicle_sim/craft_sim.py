@@ -251,12 +251,16 @@ class CoupledSimulation(CraftSimulation):
         st = self.craft.state
         return st.x, st.q, st.v, st.omega
 
-    def _advance(self, interval_hint: str) -> None:
+    def step(self) -> None:
         self.craft.step(1)
         x = self.craft.state.x
         if not math.isfinite(x[0] + x[1] + x[2]):  # (NaN and inf carry through the sum; numpy's check costs 2 us)
             raise TimestepError(f"the craft's state became non-finite at t = {self.time_s:.4g} s; lower "
-                                f"{interval_hint}")
+                                f"{self._interval_setting()}")
+
+    @abstractmethod
+    def _interval_setting(self) -> str:
+        """The setting that sets the coupling interval, and its value (for the error above)."""
 
     @abstractmethod
     def terrain_counters(self) -> dict:
@@ -314,7 +318,10 @@ class BedSimulation(CoupledSimulation):
         st = self.craft.state
         if self.window.needs_shift(st.x[0] + self._hi[0]):
             self.window.shift(self.dem, st.x[0] + self._lo[0])
-        self._advance(f"run.coupling_steps (now {self.config.run.coupling_steps})")
+        super().step()
+
+    def _interval_setting(self) -> str:
+        return f"run.coupling_steps (now {self.config.run.coupling_steps})"
 
     def terrain_counters(self) -> dict:
         return dict(n_mesh_contacts=int((self.dem.slot_key >= 0).sum()), n_list_builds=self.dem.n_rebuilds)
@@ -345,8 +352,8 @@ class RftSimulation(CoupledSimulation):
                                   external_load(self.model) if external_load else None)
         self.interval_s = self.craft.coupling_interval_s
 
-    def step(self) -> None:
-        self._advance(f"rft.interval_s (now {self.config.rft.interval_s})")
+    def _interval_setting(self) -> str:
+        return f"rft.interval_s (now {self.config.rft.interval_s})"
 
     def terrain_counters(self) -> dict:
         return dict(n_submerged_triangles=sum(self.craft.terrain.n_submerged.tolist()))

@@ -24,7 +24,7 @@ the craft's own time scales (sinking, spin-up), which a test checks by halving i
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Callable, NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
@@ -146,6 +146,16 @@ def generalised_damping(T, D):
 
 
 @njit(cache=True)
+def implicit_matrices(positions, x, q, rotor_of, D, h, mass, inertia_body, axes_body, J, JG):
+    """What the linearly implicit step keeps while a damping matrix stands (module doc, 2): the
+    generalised damping C of the meshes' ``D`` at ``positions``, (M + h C)^-1 and the twist maps
+    T, in one call (numpy's inverse of the small matrix cost 80 us a call from Python)."""
+    T = twist_maps(positions, x, q, rotor_of, axes_body)
+    C = generalised_damping(T, D)
+    return C, np.linalg.inv(rb._mass_matrix(q, mass, inertia_body, axes_body, J, JG) + h * C), T
+
+
+@njit(cache=True)
 def implicit_load(wrench, positions, x, q, rotor_of, axes_body, C, A_inv, T, h, mass, gravity, motor, q_external):
     """The linearly implicit step of a terrain with damping matrix ``C`` (module doc, 2) in one
     call: the terrain's generalised forces Q_t of the meshes' ``wrench`` at ``positions``, the
@@ -175,12 +185,12 @@ def implicit_load(wrench, positions, x, q, rotor_of, axes_body, C, A_inv, T, h, 
     return implicit, du, twist_change, q_other
 
 
-@dataclass(frozen=True)
-class MeshPlacement:
+class MeshPlacement(NamedTuple):
     """Where the coupling put the craft's meshes for an interval, as arrays (world, SI): positions
     (n, 3), orientations (n, 4; w, x, y, z), velocities at those positions (n, 3) and angular
     velocities (n, 3), the same as each ``MeshBody``'s attributes. (A terrain that reads them from
-    here builds no arrays from the meshes every interval.)"""
+    here builds no arrays from the meshes every interval; a named tuple: one is made every
+    interval, at a fifth of a frozen dataclass's cost.)"""
 
     position: np.ndarray
     orientation: np.ndarray
@@ -200,14 +210,13 @@ class MeshPlacement:
         return np.concatenate((self.velocity, self.angular_velocity), axis=1)
 
 
-@dataclass
-class TerrainLoad:
+class TerrainLoad(NamedTuple):
     """A terrain's answer for one interval: the mean force and torque (n, 6) on every mesh,
     torque about ``positions_m`` (n, 3), where the meshes are when ``advance`` returns (the DEM
     moves its kinematic meshes through the interval; RFT does not move them), and optionally its
     damping matrix -d wrench / d twist (n, 6, 6) (twist: velocity at that position, angular
     velocity); ``damping_fresh`` is False when the terrain hands back the matrix of an earlier
-    interval."""
+    interval. (A named tuple, as ``MeshPlacement``.)"""
 
     wrench: np.ndarray
     positions_m: np.ndarray
@@ -324,10 +333,10 @@ class CoupledCraft:
             q_terrain = self._generalised(wrench, positions)
         else:
             if load.damping_fresh or self._implicit is None:
-                T = self._twist_maps(positions)
-                C = generalised_damping(T, load.damping)
-                M = rb.mass_matrix(self.state, self.inertia)
-                self._implicit = C, np.linalg.inv(M + self.terrain.interval_s * C), T
+                ia = self.inertia.arrays
+                self._implicit = implicit_matrices(positions, self.state.x, self.state.q, self.frames.rotor_of,
+                                                   load.damping, self.terrain.interval_s, float(self.inertia.mass_kg),
+                                                   ia.inertia_body, ia.axes_body, ia.J, ia.JG)
             C, A_inv, T = self._implicit
             # the twist maps of the damping's interval judge the step (they change slowly); the
             # iteration takes them anew
