@@ -237,6 +237,14 @@ class Terrain(Protocol):
         """Advance one interval from the meshes at ``placement``."""
 
 
+def put_meshes(meshes: list[MeshBody], placement: MeshPlacement) -> None:
+    """Set each mesh's pose and twist attributes to its row of ``placement`` (rows of arrays
+    made anew each interval: no mesh shares its pose arrays with another)."""
+    for mesh, *pose in zip(meshes, placement.position, placement.orientation, placement.velocity,
+                           placement.angular_velocity):
+        mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = pose
+
+
 class DemTerrain:
     """The DEM bed as a terrain: ``coupling_steps`` DEM steps per interval."""
 
@@ -249,6 +257,7 @@ class DemTerrain:
         self.gravity = dem.gravity
 
     def advance(self, meshes, placement):
+        put_meshes(meshes, placement)
         self.dem.step(self.coupling_steps)  # (the DEM reads the meshes' poses from the meshes)
         # torques about the positions the meshes have moved to: sum (T_k + p_k x F_k) - p_end x sum F_k
         total = self.dem.mesh_wrench_sum.copy()
@@ -275,7 +284,8 @@ class CoupledCraft:
     ``terrain_factory(meshes) -> Terrain`` builds the terrain around the craft's meshes (for the
     DEM: ``dem_terrain``). ``motor_torque(time_s, phi, phidot) -> (k,)`` gives each motor's
     torque on its rotor [N m] over the coming interval (the drive chain adapter);
-    ``external_load`` (``ExternalLoad``) any other load on the craft.
+    ``external_load`` (``ExternalLoad``) any other load on the craft. Where the craft's meshes are
+    is ``placement`` (``MeshPlacement``); their ``MeshBody`` poses are the DEM's to read and set.
     """
 
     def __init__(self, terrain_factory: Callable[[list[MeshBody]], Terrain], parts: list[CraftPart],
@@ -290,6 +300,7 @@ class CoupledCraft:
                        for p in self.parts]
         self.frames = PartFrames.of(self.parts)
         self._place_meshes()
+        put_meshes(self.meshes, self.placement)  # the terrain is built around the meshes at the start
         self.terrain = terrain_factory(self.meshes)
         self._gravity = np.asarray(self.terrain.gravity, float)
         self._newton_iterations = getattr(self.terrain, "newton_iterations", 0)
@@ -306,13 +317,10 @@ class CoupledCraft:
 
     def _place_meshes(self, poses=None):
         """Put the meshes where the state has its parts (``poses``: the parts' (n, 13) of
-        ``rigid_body.advance`` if known)."""
+        ``rigid_body.advance`` if known): the placement the terrain takes next (``MeshBody``
+        poses are the DEM's: ``DemTerrain.advance`` sets them from it)."""
         self.placement = (MeshPlacement(*self.frames.poses(self.state, self.inertia)) if poses is None
                           else MeshPlacement.of_poses(poses))
-        # rows of arrays made anew each interval: no mesh shares its pose arrays with another
-        for mesh, *pose in zip(self.meshes, self.placement.position, self.placement.orientation,
-                               self.placement.velocity, self.placement.angular_velocity):
-            mesh.position, mesh.orientation, mesh.velocity, mesh.angular_velocity = pose
 
     def _twist_maps(self, positions) -> np.ndarray:
         """(n_parts, 6, 6 + k): ``twist_maps`` of the meshes at ``positions`` (n_parts, 3)."""
