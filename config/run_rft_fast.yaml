@@ -1,13 +1,14 @@
 # run_rft at a faster operating point: 8 ms coupling intervals, the damping matrix refreshed every
 # 16th, the tractions in single precision. Against run_rft (2 ms, every 4th, double) over the 18
 # cases of reproduce.DEFAULT_CASES: velocity -0.4 .. +0.6 % at Earth gravity, -1.0 .. +0.9 % on
-# the moon and Ceres; power -0.7 .. +5.3 % at Earth; some 50 x real time on one core against
-# 6 x (python -m screw_vehicle_sim.bench settings --interval-s 0.008 --jacobian-every 16
-# --single-precision; docs/rft.md "Speed"). For sweeps and quick looks; the figures in the docs
-# are run_rft's. Single precision reproduces a run's figures to some 1e-7 between processes. The
-# ROS node runs on it too (sim_node run_config:=run_rft_fast; bench node: 5.3 x real time against
-# run_rft's 3.3 x), its publishers firing on the 8 ms steps: the 120 Hz camera's frames fall up
-# to one step off a regular 120 Hz clock, their stamps the true capture times.
+# the moon and Ceres; power -0.7 .. +5.3 % at Earth (python -m screw_vehicle_sim.bench settings
+# --interval-s 0.008 --jacobian-every 16 --single-precision); 120-128 x real time on one core
+# against run_rft's 17-18 x (bench rft, 2026-12-20; docs/rft.md "Speed"). For sweeps and quick
+# looks; the figures in the docs are run_rft's. Single precision reproduces a run's figures to
+# some 1e-7 between processes. The ROS node runs on it too (sim_node run_config:=run_rft_fast;
+# bench node: 9-10 x real time, bound by its publishing), its publishers firing on the 8 ms
+# steps: the 120 Hz camera's frames fall up to one step off a regular 120 Hz clock, their
+# stamps the true capture times.
 materials_file: materials
 terrain: rft
 rft_file: rft_coarse
