@@ -188,9 +188,10 @@ def implicit_load(wrench, positions, x, q, rotor_of, axes_body, C, A_inv, T, h, 
 class MeshPlacement(NamedTuple):
     """Where the coupling put the craft's meshes for an interval, as arrays (world, SI): positions
     (n, 3), orientations (n, 4; w, x, y, z), velocities at those positions (n, 3) and angular
-    velocities (n, 3), the same as each ``MeshBody``'s attributes. (A terrain that reads them from
-    here builds no arrays from the meshes every interval; a named tuple: one is made every
-    interval, at a fifth of a frozen dataclass's cost.)"""
+    velocities (n, 3), as the DEM terrain sets each ``MeshBody``'s attributes from them
+    (``put_meshes``). (A terrain that reads them from here builds no arrays from the meshes
+    every interval; a named tuple: one is made every interval, at a fifth of a frozen
+    dataclass's cost.)"""
 
     position: np.ndarray
     orientation: np.ndarray
