@@ -186,7 +186,7 @@ def test_sabertooth_packets_and_quantization():
 
 def test_firmware_integer_pid_frame():
     assert c_div(-2120, 50) == -42 and c_div(2120, 50) == 42  # C truncation, not floor
-    s, gains = PidState(target_ticks_per_frame=106, moving=True), FirmwareParams().gains
+    s, gains = PidState(target_ticks_per_frame=106, moving=True), FirmwareParams().gains()
     do_pid(s.fields, gains)  # first frame, input 0: (20 * 106) / 50
     assert s.output == 42
     s.encoder = 30  # second frame: (20 * 76 - 12 * 30) / 50 = 23.2 -> 23
@@ -312,6 +312,46 @@ def test_a_crafts_chains_stepped_in_one_call_are_each_chain_stepped_alone():
             joint.speed_rad_s += (s.joint_torque_nm - 0.2 * joint.speed_rad_s) / joint.inertia_kg_m2 * dt_s
             joint.angle_rad += joint.speed_rad_s * dt_s
     assert drives.samples == expected
-    assert drives.states == alone
-    assert drives.latest == [e[-1] for e in expected]
+    assert list(drives.states) == alone
+    assert list(drives.latest) == [e[-1] for e in expected]
     assert all(s.power == 0 and s.rpm_setpoint == 0.0 for s in alone)  # the watchdog stopped both
+
+
+def test_a_crafts_chains_refuse_a_joint_that_is_not_finite_and_keep_what_they_counted():
+    """A diverged joint (NaN or inf angle or speed) is a clear error, before any chain moves: the
+    compiled encoder would otherwise count it as some integer."""
+    from screw_vehicle_sim.craft.drives import CraftDrives
+
+    drives = CraftDrives(P, interval_s=0.004)
+    drives.command([60.0, 60.0])
+    drives(0.0, np.array([0.01, 0.02]), np.array([6.0, 6.0]))
+    ints, floats, last = drives.ints.copy(), drives.floats.copy(), drives.last.copy()
+    for phi, phidot in (([0.03, np.nan], [6.0, 6.0]), ([0.03, 0.04], [np.inf, 6.0])):
+        with pytest.raises(ConfigError, match=r"joint_angle_rad, joint_speed_rad_s: must be finite"):
+            drives(0.004, np.array(phi), np.array(phidot))
+        np.testing.assert_array_equal(drives.ints, ints)
+        np.testing.assert_array_equal(drives.floats, floats)
+        np.testing.assert_array_equal(drives.last, last)
+    with pytest.raises(ConfigError, match=r"phi, phidot: 2 joints expected"):
+        drives(0.004, np.array([0.03]), np.array([6.0]))
+    with pytest.raises(ValueError, match="angle_change_rad: must be finite"):
+        EncoderState(P.motor.counts_per_output_rev).advance(float("nan"))
+
+
+def test_parameters_compare_after_the_kernels_used_them():
+    """The kernels' constants are not cached on the parameters (arrays in a pydantic model's
+    ``__dict__`` make ``==`` between two models raise): a configuration still compares."""
+    from screw_vehicle_sim.craft.drives import CraftDrives
+
+    a, b = DriveParams(), DriveParams()
+    CraftDrives(a, interval_s=0.004), CraftDrives(b, interval_s=0.004)
+    step(a, new_state(a), 0.004, 0.0, 0.0), step(b, new_state(b), 0.004, 0.0, 0.0)
+    assert a == b and a != validate(DriveParams, {"driver": {"supply_v": 11.0}})
+
+
+def test_a_chains_integer_entries_take_integers_only():
+    state = new_state(P)
+    state.power = 50
+    with pytest.raises(TypeError):
+        state.power = 50.7  # would be truncated to 50 without a word
+    assert state.power == 50

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..drive import DriveParams, DriveSample, DriveState
 from ..drive import chain
+from ..errors import ConfigError
 
 
 class CraftDrives:
@@ -21,6 +22,7 @@ class CraftDrives:
         self.params = params
         self.interval_s = interval_s
         self._interval_ns = chain.step_ns(interval_s)
+        self._constants = params.kernel_constants()
         one = chain.new_state(params)
         self.ints = np.tile(one.ints, (n_joints, 1))
         self.floats = np.tile(one.floats, (n_joints, 1))
@@ -29,11 +31,11 @@ class CraftDrives:
         self.samples: list[list[DriveSample]] | None = [[] for _ in range(n_joints)] if record else None
 
     @property
-    def states(self) -> list[DriveState]:
+    def states(self) -> tuple[DriveState, ...]:
         """Each chain's state, as views of the arrays (made anew on each access: the views of a
         craft unpickled from a checkpoint are its own arrays')."""
-        return [DriveState(self.params.motor.counts_per_output_rev, ints, floats)
-                for ints, floats in zip(self.ints, self.floats)]
+        return tuple(DriveState(self.params.motor.counts_per_output_rev, ints, floats)
+                     for ints, floats in zip(self.ints, self.floats))
 
     @property
     def stepped(self) -> bool:
@@ -41,8 +43,8 @@ class CraftDrives:
         return not np.isnan(self.last[0, 0])
 
     @property
-    def latest(self) -> list[DriveSample | None]:
-        return [DriveSample.of_row(row) if self.stepped else None for row in self.last]
+    def latest(self) -> tuple[DriveSample | None, ...]:
+        return tuple(DriveSample.of_row(row) if self.stepped else None for row in self.last)
 
     def command(self, joint_rpm) -> None:
         """Send each firmware channel its set-point (also the watchdog's keep-alive)."""
@@ -50,8 +52,11 @@ class CraftDrives:
             chain.command_rpm(self.params, st, float(rpm))
 
     def __call__(self, time_s: float, phi: np.ndarray, phidot: np.ndarray) -> np.ndarray:
-        chain.step_chains(self.ints, self.floats, *self.params.kernel_constants, self._interval_ns, self.interval_s,
-                          phi, phidot, self.last)
+        if len(phi) != len(self.ints) or len(phidot) != len(self.ints):
+            raise ConfigError(f"phi, phidot: {len(self.ints)} joints expected (got {len(phi)}, {len(phidot)})")
+        if not chain.step_chains(self.ints, self.floats, *self._constants, self._interval_ns, self.interval_s,
+                                 phi, phidot, self.last):
+            raise chain.non_finite_joint(list(phi), list(phidot))
         if self.samples is not None:
             for k, row in enumerate(self.last):
                 self.samples[k].append(DriveSample.of_row(row))

@@ -205,19 +205,19 @@ def _step(x, q, v, H, s, phi, dt, mass, force, torque, rotor_torque, motor_torqu
 
 def step(state: CraftState, inertia: CraftInertia, dt: float, force_n, torque_nm,
          rotor_torque_nm, motor_torque_nm, gravity_m_s2) -> CraftState:
-    """Advance by ``dt``.
+    """Advance by ``dt`` (``advance`` with no parts to place).
 
     force_n, torque_nm: external force and torque about the centre of mass (world frame) on
     the whole craft; rotor_torque_nm (k,): external torque on each rotor about its axis
     (part of torque_nm too); motor_torque_nm (k,): each motor's torque on its rotor.
     """
-    ia = inertia.arrays
-    x, q, v, H, s, phi, omega, phidot = _step(
-        state.x, state.q, state.v, state.H, state.s, state.phi, float(dt), float(inertia.mass_kg),
-        np.asarray(force_n, float), np.asarray(torque_nm, float), np.asarray(rotor_torque_nm, float),
-        np.asarray(motor_torque_nm, float), np.asarray(gravity_m_s2, float),
-        ia.inertia_body, ia.axes_body, ia.J, ia.JG)
-    return CraftState(x, q, v, H, s, phi, state.time_s + dt, omega, phidot)
+    load = np.concatenate([np.asarray(force_n, float), np.asarray(torque_nm, float),
+                           np.asarray(rotor_torque_nm, float)])
+    return advance(state, inertia, dt, load, np.asarray(motor_torque_nm, float), np.asarray(gravity_m_s2, float),
+                   *_NO_PARTS)[0]
+
+
+_NO_PARTS = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 4)))  # ``frames`` of nothing
 
 
 def advance(state: CraftState, inertia: CraftInertia, dt: float, load, motor_torque_nm, gravity_m_s2,

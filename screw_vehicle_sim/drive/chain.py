@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -62,11 +61,11 @@ class DriveParams(Params):
     def host_cpr(self) -> float:
         return self.host_counts_per_rev or self.motor.counts_per_output_rev
 
-    @cached_property
     def kernel_constants(self) -> tuple[np.ndarray, np.ndarray]:
-        """(int64, float64) constants of the chain's kernels (module constants name the entries)."""
+        """(int64, float64) constants of the chain's kernels (module constants name the entries).
+        (Made on each call, as ``FirmwareParams.gains``: ``CraftDrives`` keeps its own.)"""
         f, c, d = self.firmware, self.motor.constants, self.driver
-        ints = np.concatenate([f.gains, [f.pid_interval_ns, round(f.auto_stop_s * 1e9)]]).astype(np.int64)
+        ints = np.concatenate([f.gains(), [f.pid_interval_ns, round(f.auto_stop_s * 1e9)]]).astype(np.int64)
         floats = np.array([c.resistance_ohm, c.k_e_v_s_rad, c.k_t_nm_a, c.friction_current_a, c.gear_ratio,
                            c.efficiency, d.supply_v, d.source_resistance_ohm,
                            math.inf if d.current_limit_a is None else d.current_limit_a,
@@ -103,6 +102,11 @@ class DriveState:
     def __eq__(self, other):
         return (isinstance(other, DriveState) and self.counts_per_rev == other.counts_per_rev
                 and np.array_equal(self.ints, other.ints) and np.array_equal(self.floats, other.floats))
+
+    def __repr__(self):
+        return (f"DriveState(time_ns={self.time_ns}, next_pid_ns={self.next_pid_ns}, "
+                f"last_command_ns={self.last_command_ns}, power={self.power}, ticks={self.encoder.ticks}, "
+                f"joint_angle_rad={self.joint_angle_rad!r}, rpm_setpoint={self.rpm_setpoint!r}, pid={self.pid!r})")
 
 
 class DriveSample(NamedTuple):
@@ -260,10 +264,21 @@ def step_chain(ints, floats, iconst, fconst, dt_ns, dt_s, joint_angle_rad, joint
 
 @njit(cache=True)
 def step_chains(ints, floats, iconst, fconst, dt_ns, dt_s, joint_angle_rad, joint_speed_rad_s, samples):
-    """``step_chain`` on each row of a craft's chains (one call for all: the interval's cost)."""
+    """``step_chain`` on each row of a craft's chains (one call for all: the interval's cost);
+    False, and nothing stepped, where a joint's angle or speed is not finite."""
+    for k in range(ints.shape[0]):
+        if not (math.isfinite(joint_angle_rad[k]) and math.isfinite(joint_speed_rad_s[k])):
+            return False
     for k in range(ints.shape[0]):
         step_chain(ints[k], floats[k], iconst, fconst, dt_ns, dt_s, joint_angle_rad[k], joint_speed_rad_s[k],
                    samples[k])
+    return True
+
+
+def non_finite_joint(angle_rad, speed_rad_s) -> ConfigError:
+    """The error of a step given a joint that is not finite (the chain stays as it was)."""
+    return ConfigError(f"joint_angle_rad, joint_speed_rad_s: must be finite (got {angle_rad!r} rad, "
+                       f"{speed_rad_s!r} rad/s)")
 
 
 def step_ns(dt_s: float) -> int:
@@ -284,11 +299,9 @@ def step(params: DriveParams, state: DriveState, dt_s: float, joint_angle_rad: f
     21 % error in the speed it regulates); the voltage it sets acts from then on."""
     dt_ns = step_ns(dt_s)
     if not (math.isfinite(joint_angle_rad) and math.isfinite(joint_speed_rad_s)):
-        # checked before anything moves, so the chain stays as it was
-        raise ConfigError(f"joint_angle_rad, joint_speed_rad_s: must be finite "
-                          f"(got {joint_angle_rad!r} rad, {joint_speed_rad_s!r} rad/s)")
+        raise non_finite_joint(joint_angle_rad, joint_speed_rad_s)  # before anything moves
     sample = np.empty(SAMPLE_FIELDS)
-    step_chain(state.ints, state.floats, *params.kernel_constants, dt_ns, float(dt_s), float(joint_angle_rad),
+    step_chain(state.ints, state.floats, *params.kernel_constants(), dt_ns, float(dt_s), float(joint_angle_rad),
                float(joint_speed_rad_s), sample)
     return DriveSample.of_row(sample)
 

@@ -39,6 +39,8 @@ class EncoderState:
 
     def advance(self, angle_change_rad: float) -> int:
         """Add an output-shaft rotation; returns the new cumulative tick count."""
+        if not math.isfinite(angle_change_rad):
+            raise ValueError(f"angle_change_rad: must be finite (got {angle_change_rad!r})")
         self.ticks, self.fraction = count(self.ticks, self.fraction, float(angle_change_rad), self.counts_per_rev)
         return self.ticks
 

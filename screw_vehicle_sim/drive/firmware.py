@@ -22,7 +22,6 @@ truncating toward zero and assuming exactly 30 Hz frames.
 """
 from __future__ import annotations
 
-from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -54,9 +53,9 @@ class FirmwareParams(Params):
     def pid_interval_ns(self) -> int:
         return (1000 // self.pid_rate_hz) * 1_000_000  # integer ms, as the firmware computes it
 
-    @cached_property
     def gains(self) -> np.ndarray:
-        """(5,) int64: KP, KD, KI, KO, MAX_PWM, as the kernels take them."""
+        """(5,) int64: KP, KD, KI, KO, MAX_PWM, as the kernels take them. (Made on each call: an
+        array cached on the model would make two models' ``==`` raise.)"""
         return np.array([self.kp, self.kd, self.ki, self.ko, self.max_pwm], np.int64)
 
 
@@ -73,6 +72,9 @@ class PidState:
     moving = ArraySlot("fields", MOVING, bool)
 
     def __init__(self, target_ticks_per_frame: int = 0, moving: bool = False, *, fields: np.ndarray | None = None):
+        """A new channel's state, or (``fields``) the view of one that exists."""
+        if fields is not None and (target_ticks_per_frame or moving):
+            raise ValueError("PidState: either values for a new state or the fields of one that exists")
         self.fields = np.zeros(PID_FIELDS, np.int64) if fields is None else fields
         if fields is None:
             self.target_ticks_per_frame, self.moving = target_ticks_per_frame, moving

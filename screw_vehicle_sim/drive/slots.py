@@ -6,6 +6,8 @@ objects (``DriveState``, ``PidState``, ``EncoderState``) name the entries of tho
 test or the node reads ``state.pid.prev_input`` or sets ``state.power`` as on a dataclass."""
 from __future__ import annotations
 
+import operator
+
 
 class ArraySlot:
     """Entry ``index`` of the array held in attribute ``store``, as a Python ``kind``."""
@@ -19,4 +21,5 @@ class ArraySlot:
         return self.kind(getattr(obj, self.store)[self.index])
 
     def __set__(self, obj, value):
-        getattr(obj, self.store)[self.index] = value
+        # an int entry takes integers only (numpy would truncate 50.7 to 50 without a word)
+        getattr(obj, self.store)[self.index] = operator.index(value) if self.kind is int else value
