@@ -65,6 +65,18 @@ def test_over_the_criterions_own_window_held_fixed_a_trial_gives_the_same_figure
     assert later["screw_rpm"] == pytest.approx(row["screw_rpm"], rel=0.01)
 
 
+def test_the_sinkage_is_how_far_the_tracked_point_went_down_over_the_trial(trial):
+    """The lab's "depth" (paper 2.1): from the markers, against the centre of mass's true drop
+    between the same instants (the markers ride above it, so a pitch of a few degrees moves
+    them by under a millimetre more)."""
+    rec, row = trial
+    gt = rec.ground_truth
+    t0, t1 = rec.markers.t_s[0], rec.markers.t_s[-1]
+    z = np.interp([t0, t1], gt.t_s, gt.values[:, 2])
+    assert row["sinkage_m"] == pytest.approx(z[0] - z[1], abs=1e-3)
+    assert row["sinkage_m"] > 0.002  # the craft does sink into the bed in this recording
+
+
 def test_the_mocap_pose_is_the_true_pivot_within_the_noise_and_moves_forward(trial):
     """The node's camera: pose = the markers' centroid of the true pose, exposed latency_s
     before its stamp; marker noise 0.2 mm per axis."""

@@ -91,6 +91,29 @@ def test_a_bed_too_small_for_the_craft_is_refused_naming_the_bed_size():
         place_craft(model, bed, rear_clearance_m=0.01, drop_gap_m=5e-4)
 
 
+def test_the_craft_is_set_on_the_highest_grain_and_the_levelled_surface_is_the_columns_median():
+    """A flat layer of 8 mm grains with one grain resting on it under the craft: the craft is
+    set on that grain (its top 8 mm above the layer's), the levelled surface is the layer's."""
+    from screw_vehicle_sim.config import load
+    from screw_vehicle_sim.craft.assembly import CraftParams, build_craft
+    from screw_vehicle_sim.dem.bed import SettledBed
+    from screw_vehicle_sim.dem.params import material_table
+    from screw_vehicle_sim.sim.craft_sim import place_craft, surface_under_craft
+
+    model = build_craft(CraftParams(), material_table(load(MaterialsParams, "materials")))
+    d = 0.008
+    xs, ys = np.meshgrid(np.arange(d / 2, 0.24, d), np.arange(d / 2, 0.20, d))
+    layer = np.column_stack([xs.ravel(), ys.ravel(), np.full(xs.size, d / 2)])
+    state, (lo, hi) = place_craft(model, SettledBed(spheres(layer, d), np.zeros(3), np.array([0.24, 0.20, 0.05]),
+                                                    None, None), 0.01, 0.0)
+    on_top = [[state.x[0] + 0.3 * hi[0], state.x[1], 1.5 * d]]
+    bed = SettledBed(spheres(np.vstack([layer, on_top]), d), np.zeros(3), np.array([0.24, 0.20, 0.05]), None, None)
+    highest, levelled = surface_under_craft(model, bed, 0.01)
+    assert highest == pytest.approx(2 * d) and levelled == pytest.approx(d)
+    placed, _ = place_craft(model, bed, 0.01, 0.0)
+    assert placed.x[2] + model.lowest_point_m == pytest.approx(highest)
+
+
 def test_a_run_configuration_lays_its_materials_block_over_its_materials_file():
     """run_dem_small: the paper's materials with glass 100x softer, everything else the file's;
     an interaction override is matched by its pair in either order; one without a pair is refused."""

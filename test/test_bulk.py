@@ -230,3 +230,11 @@ def test_an_unknown_flag_or_verb_exits_2_in_one_line(capsys):
             cli.main(argv)
         assert exc.value.code == 2
         assert "\n" not in capsys.readouterr().err.strip()
+
+
+def test_a_configuration_given_as_a_path_names_its_figures_by_the_files_stem():
+    from screw_vehicle_sim.studies.bulk.common import config_name
+
+    assert config_name("run_lab") == "run_lab"
+    assert config_name("/tmp/studies/run_lab_hub36.yaml") == "run_lab_hub36"  # no folder in a plot's name
+    assert config_name("my_run.yaml") == "my_run"

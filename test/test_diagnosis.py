@@ -209,6 +209,23 @@ def test_the_papers_experiments_load_as_a_measurement_set():
     assert m.sem()[i, 0] == pytest.approx(1.9e-3)
 
 
+def test_the_papers_no_sinkage_is_a_measurement_with_its_stated_tolerance():
+    m = MeasurementSet.from_paper(PAPER, ("velocity_m_s", "power_w", "sinkage_m"))
+    assert m.outputs == ("velocity_m_s", "sinkage_m")  # the paper gives no power
+    assert np.all(m.mean[:, 1] == 0.0) and m.sem()[:, 1] == pytest.approx(np.full(len(m), 2.5e-3))
+    assert "sinkage" in m.source
+
+
+def test_one_screw_at_one_gravity_is_held_out_by_rpm():
+    from screw_vehicle_sim.diagnosis.acceptance import holdout_variable
+
+    p6 = MeasurementSet.from_paper(PAPER)
+    p6 = p6.subset([c["screw"] == "P6" for c in p6.conditions])
+    assert holdout_variable(p6) == "rpm"
+    with pytest.raises(ConfigError, match="two rpm set-points"):
+        holdout_variable(p6.subset([c["rpm"] == 60.0 for c in p6.conditions]))
+
+
 def test_recordings_load_through_the_analysis_pipeline(node_recording):
     m = MeasurementSet.from_recordings([node_recording])
     assert m.conditions == [{"screw": "P6", "rpm": 60.0, "gravity": "earth"}]

@@ -3,7 +3,9 @@
 - Trajectory: the markers' rigid-body pivot (``trajectory.rigid_track``), or the recorded
   rigid-body pose when no markers were recorded.
 - Distance: along the trial's direction of travel (start to end, in the horizontal plane);
-  lateral drift across it and vertical drift over the steady window.
+  lateral drift across it and vertical drift over the steady window; the sinkage, how far the
+  tracked point went down from the trial's first frame to its last (the lab examined this
+  "depth" and found it negligible, paper section 2.1).
 - Steady window: ``steady.steady_state`` on the distance (window, criterion: its module doc),
   reported with the velocity = distance travelled / time over it and its standard error. A
   caller may fix the window (``window=(start, end)``: a model compared at nearby parameter
@@ -158,6 +160,7 @@ def analyze_trial(rec: Recording, cond: TrialConditions, params: SteadyParams = 
     sel = (t >= lo) & (t <= hi)
     row["lateral_drift_m"] = float(across[sel][-1] - across[sel][0]) if sel.any() else math.nan
     row["vertical_drift_m"] = float(p[sel, 2][-1] - p[sel, 2][0]) if sel.any() else math.nan
+    row["sinkage_m"] = float(p[0, 2] - p[-1, 2])  # over the whole trial: the lab's "depth" (paper, 2.1)
     screw_rpm = [math.nan, math.nan]
     if enc is not None and len(enc) >= 2:
         screw_rpm = [_slope(enc.t_s, enc.values[:, k].astype(float), lo, hi) / cond.counts_per_rev * 60.0

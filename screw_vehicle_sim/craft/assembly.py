@@ -25,13 +25,17 @@ from .rigid_body import CraftInertia, RotorJoint
 
 
 class ScrewMeshParams(Params):
-    """How finely the screws are meshed (``ScrewParams``' fields of the same names; None: the
-    preset's, sized for DEM contact). RFT samples each triangle at its centroid and wants finer
-    flights than DEM contact does (docs/rft.md "Facets"), so run_rft sets its own."""
+    """The screws' mesh: how finely they are meshed, and the core the paper does not give
+    (``ScrewParams``' fields of the same names; None: the preset's, sized for DEM contact). RFT
+    samples each triangle at its centroid and wants finer flights than DEM contact does
+    (docs/rft.md "Facets"), so run_rft sets its own."""
 
     segments_per_turn: int | None = Field(default=None, ge=8, le=720)
     flight_radial_segments: int | None = Field(default=None, ge=1, le=64)
     hub_segments: int | None = Field(default=None, ge=8, le=720)
+    # the hub (core) diameter [m]: the preset's 20 mm leaves 15 mm flights, which cut into the
+    # bed under the craft's weight; a larger core leaves shorter flights (and a heavier screw)
+    hub_diameter_m: float | None = Field(default=None, gt=0.0, le=1.0)
 
 
 class CraftParams(Params):

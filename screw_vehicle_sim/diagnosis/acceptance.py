@@ -1,7 +1,8 @@
 """Add + recalibrate: accept a fitted effect or not (``add_effect``).
 
 A candidate is accepted only if, all at once, (1) the error on held-out conditions falls
-(leave one level of a condition variable out: gravity if the data has several, else the screw;
+(leave one level of a condition variable out: gravity if the data has several, else the screw,
+else, one screw at one gravity, the rpm set-point;
 the effect refitted without that level, by one Gauss-Newton step from the full fit, and the
 held-out conditions simulated at the refitted values), (2) BIC and AIC fall, (3) the
 likelihood-ratio test is significant at 5 % after a Bonferroni correction for the candidates
@@ -68,7 +69,9 @@ def holdout_variable(measurements: MeasurementSet) -> str:
     screws = {c["screw"] for c in measurements.conditions}
     if len(screws) > 1:
         return "screw"
-    raise ConfigError("measurements: held-out checks need two gravities or two screws")
+    if len({c["rpm"] for c in measurements.conditions}) > 1:  # one screw at one gravity: its speeds
+        return "rpm"
+    raise ConfigError("measurements: held-out checks need two gravities, two screws or two rpm set-points")
 
 
 def holdout_error(before: Comparison, after: FitResult, predictor: Predictor, variable: str) -> tuple[float, float]:

@@ -11,6 +11,8 @@ MODEL: a model file (``diagnosis.model.ModelSpec``; a name in config/ or a path)
 trial table (.csv), ``paper`` (the paper's experiments, paper_reference.yaml), or recordings
 (.mcap files / rosbag2 folders). Everything goes to ``--out``: report.md, figures, summary.json
 and the final model.yaml (the input model with the accepted effects, ready to run again).
+``--fit-screws P6``: compare, diagnose, add and report use only those screws' conditions; the
+others' are judged (report: the first and the final model compared there, never fitted on).
 """
 from __future__ import annotations
 
@@ -40,7 +42,7 @@ def load_measurements(sources: list[str], outputs: list[str]) -> MeasurementSet:
         if ref is None:
             raise ConfigError("measurements: paper_reference.yaml not found (shared/reference/ above the "
                               "working folder)")
-        return MeasurementSet.from_paper(ref)
+        return MeasurementSet.from_paper(ref, tuple(outputs))
     if len(sources) == 1 and sources[0].endswith(".csv"):
         return MeasurementSet.from_csv(sources[0], tuple(outputs))
     missing = [s for s in sources if not Path(s).exists()]
@@ -57,7 +59,10 @@ def main(argv=None) -> int:
     ap.add_argument("effect", nargs="?", help="the effect to add (verb add)")
     ap.add_argument("--measurements", nargs="+", default=[], help="trial table .csv, 'paper', or recordings")
     ap.add_argument("--outputs", nargs="+", default=["velocity_m_s", "power_w"],
-                    help="measured outputs to compare (velocity_m_s, power_w, screw_rpm)")
+                    help="measured outputs to compare (velocity_m_s, power_w, screw_rpm, sinkage_m; "
+                         "paper: velocity_m_s, sinkage_m)")
+    ap.add_argument("--fit-screws", nargs="+", choices=("P4", "P6", "P8"),
+                    help="fit on these screws' conditions only; the others are judged (report)")
     ap.add_argument("--out", default="model_out", help="output folder (default: model_out)")
     ap.add_argument("--workers", type=int, default=1, help="processes running the model (default 1)")
     ap.add_argument("--cache", help="folder caching the model's runs (by content hash)")
@@ -108,13 +113,24 @@ def _run(args) -> int:
     if not args.measurements:
         raise ConfigError("--measurements: give a trial table (.csv), 'paper' or recordings")
     meas = load_measurements(args.measurements, args.outputs)
+    judged = None
+    if args.fit_screws:
+        on = [c["screw"] in args.fit_screws for c in meas.conditions]
+        if not any(on):
+            raise ConfigError(f"--fit-screws: the measurements have no condition of {' '.join(args.fit_screws)}")
+        meas, judged = meas.subset(on), (meas.subset([not k for k in on]) if not all(on) else None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     with Predictor(workers=args.workers, cache_dir=args.cache) as predictor:
         if args.verb == "report":
             steps = improve(model, meas, predictor, max_effects=args.max_effects, top=args.top,
                             refit_existing=args.refit_existing, feasible=feasible)
-            path = write_report(steps, out, spec)
+            final = steps[-1].comparison.model
+            for st in steps:  # the model after the last accepted effect
+                if st.decision is not None and st.decision.accepted:
+                    final = st.decision.model
+            held = None if judged is None else (compare(model, judged, predictor), compare(final, judged, predictor))
+            path = write_report(steps, out, spec, judged=held)
             print(path.read_text())
             return 0
         comparison = compare(model, meas, predictor)

@@ -342,9 +342,71 @@ class BedWidth(FieldEffect):
     mode = "scale"
 
 
+def _grain_pair(data: dict, effect: str) -> dict:
+    """The grain-grain interaction of the run's materials (a DEM run: its bed's grain material)."""
+    grain = data["bed"]["particles"]["material"]
+    for interaction in data["materials"]["interactions"]:
+        if list(interaction["pair"]) == [grain, grain]:
+            return interaction
+    raise ConfigError(f"effects.{effect}: the materials have no interaction [{grain}, {grain}]")
+
+
+class GrainFriction(Effect):
+    """The grains' sliding friction on each other differs from the assumed one: glass-glass
+    friction is 0.1-0.5 by cleanliness, humidity and wear (the paper's Table 1 takes 0.16), and
+    it sets the bed's angle of repose and its shear strength under a load. DEM only; the grains
+    keep at least no friction."""
+
+    name = "grain_friction"
+    acts_on = "contact law"
+    parameters = (Parameter("delta_friction", "-", 0.0, -0.5, 1.0, 0.1),)
+    backends = frozenset({"dem"})
+
+    def configure(self, data, values):
+        pair = _grain_pair(data, self.name)
+        pair["static_friction"] = max(0.0, pair["static_friction"] + values["delta_friction"])
+
+
+class GrainRollingFriction(Effect):
+    """The model's spheres roll more freely than the real beads: out-of-round, rough and
+    bonded by humidity, real grains resist rolling, which a rolling friction stands in for (as
+    EDEM's does); it raises the angle of repose and the bed's resistance to shear. DEM only;
+    the grains keep at least none."""
+
+    name = "grain_rolling_friction"
+    acts_on = "contact law"
+    parameters = (Parameter("delta_rolling_friction", "-", 0.0, -0.5, 0.5, 0.05),)
+    backends = frozenset({"dem"})
+
+    def configure(self, data, values):
+        pair = _grain_pair(data, self.name)
+        pair["rolling_friction"] = max(0.0, pair["rolling_friction"] + values["delta_rolling_friction"])
+
+
+class SettlingFriction(Effect):
+    """The bed is packed differently from the model's: the lab pours, mixes and levels its
+    beads by hand, and a bed poured more gently or tapped packs denser. The model prepares its
+    bed by pouring the grains with a sliding friction of their own (``bed.settle.
+    settling_friction``; lower packs denser) before relaxing them with their real contact; this
+    moves that friction. DEM only; the run's bed must set a settling friction, and it stays
+    within [0, 2]."""
+
+    name = "settling_friction"
+    acts_on = "bed"
+    parameters = (Parameter("delta_settling_friction", "-", 0.0, -1.0, 1.0, 0.1),)
+    backends = frozenset({"dem"})
+
+    def configure(self, data, values):
+        settle = data["bed"].setdefault("settle", {})
+        if settle.get("settling_friction") is None:
+            raise ConfigError("effects.settling_friction: the run's bed settles with the grains' own contact; "
+                              "set bed.settle.settling_friction (e.g. in the model's overrides) to move it")
+        settle["settling_friction"] = min(2.0, max(0.0, settle["settling_friction"] + values["delta_settling_friction"]))
+
+
 BUILTIN: tuple[type[Effect], ...] = (TetherDrag, BedSlope, PayloadMass, ScrewFriction, BedPacking, GrainShape,
                                      InertialResistance, SupplySag, CurrentLimit, GearRatioError, MarkerOffset,
-                                     MocapLatency, BedWidth)
+                                     MocapLatency, BedWidth, GrainFriction, GrainRollingFriction, SettlingFriction)
 
 
 # --------------------------------------------------------------------------- registry

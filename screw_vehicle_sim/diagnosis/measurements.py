@@ -30,7 +30,22 @@ from ..dem.params import GRAVITY_PRESETS_M_S2
 from ..errors import ConfigError
 
 OUTPUTS = {"velocity_m_s": "velocity [m/s]", "power_w": "mechanical power of both screws [W]",
-           "screw_rpm": "screw speed from the encoders [rpm]"}
+           "screw_rpm": "screw speed from the encoders [rpm]",
+           # the bulk tests' (studies.bulk; a targets file, ``MeasurementSet.from_targets``)
+           "repose_angle_deg": "angle of repose, lifted cylinder [deg]",
+           "drain_angle_deg": "angle of the crater of a draining box [deg]",
+           "packing_fraction": "packing fraction of a prepared bed [-]",
+           "plate_sinkage_m": "sinkage of a plate under the test's pressure [m]",
+           # a trial's: the tracked point's drop from its first frame to its last (analysis.trial);
+           # the bulk test craft_at_rest's: the centre of mass's at rest
+           "sinkage_m": "sinkage of the craft [m]",
+           "towed_thrust_n": "thrust of a loaded towed screw [N]",
+           "towed_sinkage_m": "sinkage of a loaded towed screw [m]"}
+# The paper's lab "examined both depth and lateral travel distances and found them negligible",
+# and its craft "did not sink while stationary" (section 2.1): as a measurement, no sinkage with
+# a standard error of 2.5 mm (5 mm at two standard errors, against 50 mm screws).
+PAPER_SINKAGE_SEM_M = 2.5e-3
+PAPER_OUTPUTS = ("velocity_m_s", "sinkage_m")
 CONDITION_KEYS = ("screw", "rpm", "gravity")
 
 
@@ -71,7 +86,9 @@ def condition_key(cond: dict) -> str:
 
 
 def condition_label(cond: dict) -> str:
-    g = cond["gravity"]
+    if "test" in cond or "screw" not in cond or "rpm" not in cond:  # a bulk test's: its settings
+        return " ".join(f"{k}={v}" for k, v in cond.items())
+    g = cond.get("gravity", "earth")
     extra = "".join(f" {k}={v}" for k, v in cond.items() if k not in CONDITION_KEYS)
     return f"{cond['screw']} {cond['rpm']:g} rpm {g if isinstance(g, str) else f'{g:g} m/s2'}{extra}"
 
@@ -170,11 +187,13 @@ class MeasurementSet:
         return cls.from_trials(rows, outputs, name="recordings", source=", ".join(map(str, paths)))
 
     @classmethod
-    def from_paper(cls, reference: dict) -> "MeasurementSet":
-        """The paper's experiments at Earth gravity (module doc): velocity only."""
+    def from_paper(cls, reference: dict, outputs=("velocity_m_s",)) -> "MeasurementSet":
+        """The paper's experiments at Earth gravity (module doc): the velocity and, if asked for,
+        the sinkage (none, within ``PAPER_SINKAGE_SEM_M``); other outputs it does not give."""
+        outputs = tuple(o for o in PAPER_OUTPUTS if o in outputs) or ("velocity_m_s",)
         earth = reference["earth_results"]
         protocol = reference["protocol"]
-        sem = earth["largest_standard_error_mm_s"] * 1e-3
+        sem = {"velocity_m_s": earth["largest_standard_error_mm_s"] * 1e-3, "sinkage_m": PAPER_SINKAGE_SEM_M}
         trials = int(protocol["trials_per_point"])
         conds, mean = [], []
         for screw, slope in earth["experiment_velocity_slope_mm_s_per_rpm"].items():
@@ -182,10 +201,72 @@ class MeasurementSet:
             for rpm in protocol["rpm_setpoints"]:
                 if lo <= rpm <= hi:
                     conds.append({"screw": screw, "rpm": float(rpm), "gravity": "earth"})
-                    mean.append([slope * rpm * 1e-3])
+                    mean.append([slope * rpm * 1e-3 if o == "velocity_m_s" else 0.0 for o in outputs])
         m = np.array(mean)
-        return cls("paper_experiments", conds, ("velocity_m_s",), m, np.full(m.shape, sem * math.sqrt(trials)),
-                   np.full(m.shape, trials), source="paper_reference.yaml earth_results (best-fit lines)")
+        std = np.tile([sem[o] * math.sqrt(trials) for o in outputs], (len(conds), 1))
+        source = "paper_reference.yaml earth_results (best-fit lines)"
+        if "sinkage_m" in outputs:
+            source += f"; sinkage: none (paper 2.1), +- {1e3 * PAPER_SINKAGE_SEM_M:g} mm"
+        return cls("paper_experiments", conds, outputs, m, std, np.full(m.shape, trials), source=source)
+
+    @classmethod
+    def from_targets(cls, path) -> "MeasurementSet":
+        """A targets file (YAML): measured figures from the literature or a lab's bulk tests,
+        each one determination with its tolerance (one standard deviation)::
+
+            name: glass_beads
+            targets:
+              - condition: {test: repose}       # the test and its settings (studies.bulk.workflow)
+                output: repose_angle_deg
+                value: 23.0
+                tolerance: 1.0
+                source: Pouliquen & Forterre 2002
+
+        Entries with the same condition share a row. A bare name is looked up in the package's
+        configuration folder (``config.load_yaml``)."""
+        import yaml
+
+        from ..config import load_yaml
+
+        path = Path(path)
+        try:
+            doc = load_yaml(path)
+        except yaml.YAMLError as err:
+            raise ConfigError(f"targets: cannot read {path}: {' '.join(str(err).split())}") from None
+        entries = doc.get("targets")
+        if not entries:
+            raise ConfigError(f"targets: {path} has no 'targets' list")
+        conds, outputs, rows = [], [], []
+        for k, e in enumerate(entries):
+            where = f"targets[{k}] of {path.name}"
+            if not isinstance(e, dict) or not isinstance(e.get("condition"), dict):
+                raise ConfigError(f"{where}: needs a condition mapping, output, value and tolerance")
+            out = e.get("output")
+            if out not in OUTPUTS:
+                raise ConfigError(f"{where}.output: one of {sorted(OUTPUTS)} (got {out!r})")
+            try:
+                value, tol = float(e["value"]), float(e["tolerance"])
+            except (KeyError, TypeError, ValueError):
+                raise ConfigError(f"{where}: value and tolerance must be numbers") from None
+            if not (math.isfinite(value) and math.isfinite(tol) and tol > 0):
+                raise ConfigError(f"{where}: value finite and tolerance > 0 (got {value}, {tol})")
+            cond = dict(e["condition"])
+            if cond not in conds:
+                conds.append(cond)
+            if out not in outputs:
+                outputs.append(out)
+            rows.append((conds.index(cond), out, value, tol, str(e.get("source", ""))))
+        mean = np.full((len(conds), len(outputs)), np.nan)
+        std = np.full_like(mean, np.nan)
+        n = np.zeros(mean.shape, int)
+        for i, out, value, tol, _ in rows:
+            j = outputs.index(out)
+            if n[i, j]:
+                raise ConfigError(f"targets: {path.name} gives {out} at {condition_label(conds[i])} twice")
+            mean[i, j], std[i, j], n[i, j] = value, tol, 1
+        sources = "; ".join(dict.fromkeys(r[4] for r in rows if r[4]))
+        return cls(str(doc.get("name", path.stem)), conds, tuple(outputs), mean, std, n,
+                   source=f"{path.name}" + (f" ({sources})" if sources else ""))
 
     # ------------------------------------------------------------------ noise
 

@@ -119,18 +119,11 @@ class Model:
         d = self.spec.duration_s or self.base_config.run.duration_s
         return scaled_duration_s(d, gravity_m_s2) if self.spec.scale_duration_with_gravity else d
 
-    def task(self, condition: dict, seed: int, edit=None, noisy: bool = False,
-             window: tuple[float, float] | None = None) -> dict:
-        """Everything one run at ``condition`` needs, as plain data (for a worker process and
-        for the cache key). ``edit(data)``: a further change of the resolved configuration
-        (a twin experiment's trial-to-trial scatter). ``noisy``: the instrument with its jitter
-        and dropouts (a measurement); without (the default), the expected measurement: a
-        prediction carries the instrument's systematic behaviour (latency, rate, marker
-        placement), not one draw of its noise, which the measurement's scatter accounts for.
-        ``window``: the steady window (start, end) [s, the lab's marker stamps] to observe the
-        run over (``analysis.trial.analyze_trial``: the lab's window of its trials at that
-        condition, ``MeasurementSet.steady_windows``), moved by any latency the model's
-        instrument has beyond the model file's; absent, the lab's criterion chooses it on the run."""
+    def configured(self, levels: dict, seed: int, edit=None, noisy: bool = False) -> tuple[Any, dict]:
+        """The run configuration (``runs.RunConfig``) at factor ``levels`` (``sim.conditions.
+        config_at``) and bed ``seed`` with every effect's ``configure`` applied, and the
+        instrument's settings (a ``MocapParams`` dump; ``noisy``: with its jitter and dropouts).
+        ``edit(data)``: a further change of the resolved data (``task``)."""
         from ..sim.conditions import config_at
 
         mocap = self.spec.mocap.model_dump(mode="json") | {"seed": seed}
@@ -146,7 +139,23 @@ class Model:
                 edit(data)
             holder["mocap"] = data.pop("mocap")
 
-        cfg = config_at(self.base_config, dict(condition), seed, edit=configure)
+        cfg = config_at(self.base_config, dict(levels), seed, edit=configure)
+        return cfg, holder["mocap"]
+
+    def task(self, condition: dict, seed: int, edit=None, noisy: bool = False,
+             window: tuple[float, float] | None = None) -> dict:
+        """Everything one run at ``condition`` needs, as plain data (for a worker process and
+        for the cache key). ``edit(data)``: a further change of the resolved configuration
+        (a twin experiment's trial-to-trial scatter). ``noisy``: the instrument with its jitter
+        and dropouts (a measurement); without (the default), the expected measurement: a
+        prediction carries the instrument's systematic behaviour (latency, rate, marker
+        placement), not one draw of its noise, which the measurement's scatter accounts for.
+        ``window``: the steady window (start, end) [s, the lab's marker stamps] to observe the
+        run over (``analysis.trial.analyze_trial``: the lab's window of its trials at that
+        condition, ``MeasurementSet.steady_windows``), moved by any latency the model's
+        instrument has beyond the model file's; absent, the lab's criterion chooses it on the run."""
+        cfg, mocap = self.configured(condition, seed, edit, noisy)
+        holder = {"mocap": mocap}
         loads = [(_class_path(cls), v) for n, v in self.effects.items()
                  if (cls := self.registry[n]).external_load is not Effect.external_load]
         task = dict(config=cfg.model_dump(mode="json"), mocap=MocapParams(**holder["mocap"]).model_dump(mode="json"),
@@ -282,7 +291,11 @@ class Prediction:
 class Predictor:
     """Runs models at conditions, each run once (cache in memory and, with ``cache_dir``, on
     disk by content hash). ``workers`` > 1: a process pool (spawned: RFT runs are single-
-    threaded); ``client``: a Dask client (``client.map``) for a cluster."""
+    threaded); ``client``: a Dask client (``client.map``) for a cluster. A predictor of other
+    measurements (``studies.bulk.workflow``: bulk tests) keeps all of this and replaces
+    ``run_task`` (a module-level function: workers import it) and ``predict``."""
+
+    run_task = staticmethod(simulate)
 
     def __init__(self, workers: int = 1, cache_dir: str | os.PathLike | None = None, client=None):
         self.workers = max(1, int(workers))
@@ -349,33 +362,38 @@ class Predictor:
         if self.client is not None:
             from distributed import as_completed as dask_completed
 
-            futures = {self.client.submit(simulate, t, pure=False): k for k, t in todo.items()}
+            futures = {self.client.submit(self.run_task, t, pure=False): k for k, t in todo.items()}
             for fut in dask_completed(futures):
                 yield futures[fut], fut.result()
         elif self.workers > 1 and len(todo) > 1:
             if self._pool is None:
                 self._pool = ProcessPoolExecutor(self.workers, mp_context=get_context("spawn"))
-            futures = {self._pool.submit(simulate, t): k for k, t in todo.items()}
+            futures = {self._pool.submit(self.run_task, t): k for k, t in todo.items()}
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
         else:
             for k, t in todo.items():
-                yield k, simulate(t)
+                yield k, self.run_task(t)
+
+    def tasks(self, model: Model, conditions: list[dict], windows: list | None = None) -> list[dict]:
+        """The runs of ``model`` at ``conditions``: one per seed, condition by condition."""
+        return [model.task(c, s, window=None if windows is None else windows[i]) for i, c in enumerate(conditions)
+                for s in range(model.spec.seeds)]
 
     def predict(self, model: Model, conditions: list[dict], outputs=("velocity_m_s", "power_w"),
                 windows: list | None = None) -> Prediction:
         """``model`` at ``conditions``; ``windows``: per condition the steady window (start, end)
         [s] to observe its runs over, or None for the criterion's (``Model.task``)."""
         seeds = model.spec.seeds
-        tasks = [model.task(c, s, window=None if windows is None else windows[i]) for i, c in enumerate(conditions)
-                 for s in range(seeds)]
-        rows = self.run_tasks(tasks)
+        rows = self.run_tasks(self.tasks(model, conditions, windows))
         per = [rows[i * seeds:(i + 1) * seeds] for i in range(len(conditions))]
         mean = np.full((len(conditions), len(outputs)), np.nan)
         sem = np.zeros_like(mean)
         for i, rs in enumerate(per):
             for j, o in enumerate(outputs):
-                v = np.array([r[o] for r in rs], float)
+                if not any(o in r for r in rs):  # not an output of the runs there (another test's)
+                    continue
+                v = np.array([r.get(o, np.nan) for r in rs], float)
                 if not np.all(np.isfinite(v)):
                     log.warning("model %s at %s: %s not finite in %d of %d runs (%s)", model.label(),
                                 condition_label(conditions[i]), o, int((~np.isfinite(v)).sum()), len(v),

@@ -19,7 +19,7 @@ import yaml
 
 from .compare import Comparison, condition_variables
 from .loop import Step
-from .measurements import OUTPUTS, gravity_m_s2
+from .measurements import OUTPUTS, condition_label, gravity_m_s2
 
 
 def _fmt(v: float) -> str:
@@ -139,8 +139,29 @@ def _numeric(v: str, var: str) -> float:
         return hash(v) % 1000
 
 
-def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model versus measurement") -> Path:
-    """Write ``report.md``, ``error.png``, ``residuals.png`` and ``summary.json`` to ``out_dir``."""
+def judged_lines(before: Comparison, after: Comparison) -> list[str]:
+    """The report's section on conditions no fit used: the first and the final model there."""
+    meas = before.measurements
+    lines = [f"## Judged on conditions no fit used ({len(meas)}: "
+             f"{', '.join(sorted({str(c.get('screw')) for c in meas.conditions}))})", "",
+             "| model | chi2_red | " + " | ".join(f"RMSE {o} | bias {o}" for o in meas.outputs) + " |",
+             "|---|---|" + "---|---|" * len(meas.outputs)]
+    for label, c in (("first", before), ("final", after)):
+        lines.append(f"| {label}: {c.model.label()} | {c.chi2_red:.3g} | "
+                     + " | ".join(f"{_fmt(c.rmse()[o])} | {_fmt(c.bias()[o])}" for o in meas.outputs) + " |")
+    lines += ["", "| condition | output | measured | first | final |", "|---|---|---|---|---|"]
+    for i, cond in enumerate(meas.conditions):
+        for j, o in enumerate(meas.outputs):
+            if meas.n[i, j]:
+                lines.append(f"| {condition_label(cond)} | {o} | {_fmt(meas.mean[i, j])} | "
+                             f"{_fmt(before.prediction.mean[i, j])} | {_fmt(after.prediction.mean[i, j])} |")
+    return lines + [""]
+
+
+def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model versus measurement",
+                 judged: tuple[Comparison, Comparison] | None = None) -> Path:
+    """Write ``report.md``, ``error.png``, ``residuals.png`` and ``summary.json`` to ``out_dir``;
+    ``judged``: the first and the final model compared on conditions no fit used."""
     from ..provenance import git_revision
 
     out = Path(out_dir)
@@ -219,6 +240,8 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
     else:
         lines.append("None.")
     lines += ["", "![residuals before and after](residuals.png)", ""]
+    if judged is not None:
+        lines += judged_lines(*judged)
     if with_time:
         lines += ["Within the runs (the steady figures above average over the steady window; a "
                   "transient or a drift shows here):", "", "![residuals through time](time_residuals.png)", ""]
@@ -228,6 +251,7 @@ def write_report(steps: list[Step], out_dir, spec=None, title: str = "Model vers
               f"- measurement source: {meas.source}"]
     (out / "report.md").write_text("\n".join(lines) + "\n")
     summary = dict(versions=[c.summary() for c in comps],
+                   judged=None if judged is None else [c.summary() for c in judged],
                    decisions=[dict(effect=s.decision.effect, accepted=s.decision.accepted,
                                    figures=s.decision.figures, values=s.decision.fit.effects,
                                    stderr=s.decision.fit.stderr) for s in steps if s.decision is not None])

@@ -209,10 +209,9 @@ def craft_vertices(model: CraftModel, state) -> np.ndarray:
     return np.concatenate(out)
 
 
-def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, drop_gap_m: float):
-    """The craft level and heading +x, its rearmost point ``rear_clearance_m`` ahead of the
-    rear wall, centred across the bed, its lowest point ``drop_gap_m`` above the highest grain
-    under its footprint. Returns the state and the craft's extent (lo, hi) about its centre."""
+def _footprint(model: CraftModel, bed: SettledBed, rear_clearance_m: float):
+    """Where ``place_craft`` puts the craft across the bed: (x, y, its extent lo and hi about
+    its centre, the grains' element centres, which of them lie under its footprint)."""
     at_origin = initial_state(model.inertia, x=(0.0, 0.0, 0.0))
     v = craft_vertices(model, at_origin)
     lo, hi = v.min(axis=0), v.max(axis=0)
@@ -223,6 +222,18 @@ def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, dro
                           f"bed ({bed.box_hi[0] - bed.box_lo[0]:.3g} x {bed.box_hi[1] - bed.box_lo[1]:.3g} m) "
                           f"with run.rear_clearance_m = {rear_clearance_m}; make bed.length_m/width_m larger")
     p = bed.particles
+    ex = np.empty((p.n_elements, 3))
+    place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
+    under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))
+    return x, y, lo, hi, ex, under
+
+
+def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, drop_gap_m: float):
+    """The craft level and heading +x, its rearmost point ``rear_clearance_m`` ahead of the
+    rear wall, centred across the bed, its lowest point ``drop_gap_m`` above the highest grain
+    under its footprint. Returns the state and the craft's extent (lo, hi) about its centre."""
+    x, y, lo, hi, ex, under = _footprint(model, bed, rear_clearance_m)
+    p = bed.particles
     grain_m = 2.0 * float(p.e_radius.max())
     if rear_clearance_m < 2.0 * grain_m:
         # the screws throw grains back against the rear wall, where fewer than two grains
@@ -230,12 +241,28 @@ def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, dro
         # (run_dem_small at 0.01 m: 60 of 136 runs of 3 s pitched beyond 1 rad)
         log.warning("run.rear_clearance_m = %.3g m is under two grain diameters (%.3g m): the craft may "
                     "climb the rear wall", rear_clearance_m, 2.0 * grain_m)
-    ex = np.empty((p.n_elements, 3))
-    place_elements(p.x, p.q, p.is_sphere, p.elem_start, p.e_offset, ex)
-    under = ((ex[:, 0] >= x + lo[0]) & (ex[:, 0] <= x + hi[0]) & (ex[:, 1] >= y + lo[1]) & (ex[:, 1] <= y + hi[1]))
     surface = float((ex[under, 2] + p.e_radius[under]).max()) if under.any() else float(bed.box_lo[2])
     z = surface + drop_gap_m - model.lowest_point_m
     return initial_state(model.inertia, x=(x, y, z)), (lo, hi)
+
+
+def surface_under_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float) -> tuple[float, float]:
+    """(highest grain top, levelled surface) [m] under the footprint ``place_craft`` uses: the
+    craft is set on the first; the second is the median over columns two grain diameters
+    square of each column's highest grain top, the surface a levelled bed shows (as
+    ``dem.bed.bed_stats``'s). On coarse grains the two differ by a good part of a grain."""
+    x, y, lo, hi, ex, under = _footprint(model, bed, rear_clearance_m)
+    p = bed.particles
+    if not under.any():
+        return float(bed.box_lo[2]), float(bed.box_lo[2])
+    top = ex[under, 2] + p.e_radius[under]
+    cell = 4.0 * float(p.e_radius.mean())
+    ix = np.floor((ex[under, 0] - (x + lo[0])) / cell).astype(int)
+    iy = np.floor((ex[under, 1] - (y + lo[1])) / cell).astype(int)
+    key = ix * (int((hi[1] - lo[1]) / cell) + 2) + iy
+    col = np.full(key.max() + 1, -np.inf)
+    np.maximum.at(col, key, top)
+    return float(top.max()), float(np.median(col[np.isfinite(col)]))
 
 
 class CoupledSimulation(CraftSimulation):

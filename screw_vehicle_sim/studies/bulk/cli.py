@@ -9,6 +9,8 @@
     python -m screw_vehicle_sim.studies.bulk drive   [--screw P6] [--rpm 60] [--duration 2.5] --preparation dense
     python -m screw_vehicle_sim.studies.bulk towed   [--screw P6] [--rpm 60] [--ratios 0,0.5,0.8,1,1.5] [--axis-depth-mm 0 | --load 3.5]
     python -m screw_vehicle_sim.studies.bulk scan    --frictions 0.16,0.3 --rollings 0,0.05,0.1 [--target-angle 23]
+    python -m screw_vehicle_sim.studies.bulk fit     --model model_bulk --targets config/bulk_targets.yaml
+                                                     --fit grain_rolling_friction,settling_friction [--judge FILE] [--workers 2]
 
 Each prints its figures and writes a plot to ``--out`` (default ``bulk_out``). ``--config`` names a
 run configuration (its materials and bed grains); ``--friction``/``--rolling-friction`` replace the
@@ -20,9 +22,9 @@ import argparse
 import logging
 import sys
 
-from ...errors import ScrewSimError
+from ...errors import ConfigError, ScrewSimError
 
-VERBS = ("repose", "drain", "packing", "plate", "sinkage", "drive", "towed", "scan")
+VERBS = ("repose", "drain", "packing", "plate", "sinkage", "drive", "towed", "scan", "fit")
 
 # flag -> (smallest, largest) allowed
 RANGES = {
@@ -32,6 +34,7 @@ RANGES = {
     "footprint": (4.0, 200.0), "depth": (2.0, 200.0), "plate_mm": (5.0, 1000.0), "depth_mm": (1.0, 500.0),
     "speed": (1e-4, 1.0), "pressure": (1.0, 1e7), "duration": (0.01, 60.0), "rpm": (0.1, 600.0),
     "axis_depth_mm": (-20.0, 100.0), "load": (0.01, 1000.0), "target_angle": (1.0, 80.0), "target_packing": (0.3, 0.75),
+    "workers": (1, 64), "max_evaluations": (1, 50),
 }
 
 
@@ -86,6 +89,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rollings", type=_floats, help="scan: rolling frictions, e.g. 0,0.05,0.1")
     ap.add_argument("--target-angle", type=float, default=23.0, help="scan: target repose angle [deg]")
     ap.add_argument("--target-packing", type=float, default=0.61, help="scan: target packing fraction")
+    ap.add_argument("--model", help="fit: model file (diagnosis.model.ModelSpec; a name in config/ or a path)")
+    ap.add_argument("--targets", help="fit: targets file the effects are fitted to (MeasurementSet.from_targets)")
+    ap.add_argument("--judge", help="fit: targets file compared before and after, never fitted")
+    ap.add_argument("--fit", dest="fit_effects", help="fit: comma-separated effects to fit, e.g. "
+                    "grain_rolling_friction,settling_friction")
+    ap.add_argument("--workers", type=int, default=1, help="fit: worker processes for the tests [1, 64]")
+    ap.add_argument("--max-evaluations", type=int, default=6, help="fit: Gauss-Newton steps at most [1, 50]")
+    ap.add_argument("--cache", help="fit: folder caching each test's result by content (a fit resumes)")
     return ap
 
 
@@ -94,6 +105,8 @@ def _check_ranges(args) -> str | None:
         v = getattr(args, name, None)
         if v is not None and not (lo <= v <= hi):
             return f"--{name.replace('_', '-')} must be in [{lo:g}, {hi:g}] (got {v:g})"
+    if args.verb == "fit" and not (args.model and args.targets and args.fit_effects):
+        return "--model, --targets and --fit: the fit needs all three"
     if args.verb == "scan" and not (args.frictions and args.rollings):
         return "--frictions and --rollings: the scan needs both (comma-separated lists)"
     if args.verb == "drain" and args.orifice > args.box - 4.0:
@@ -110,6 +123,7 @@ def _check_ranges(args) -> str | None:
 
 
 def _run(args) -> None:
+    from ...sim.runs import load_run_config
     from .common import load_grains
 
     diameter = args.diameter_mm * 1e-3 if args.diameter_mm is not None else None
@@ -125,10 +139,20 @@ def _run(args) -> None:
         from ...sim.runs import format_summary
         from .sinkage import drive
 
-        res, packing = drive(args.config, args.preparation, args.screw, args.rpm, args.duration,
-                             settle_friction=args.settle_friction, grain_diameter_m=diameter, bed_size_m=bed_size)
+        res, bed = drive(args.config, args.preparation, args.screw, args.rpm, args.duration,
+                         settle_friction=args.settle_friction, grain_diameter_m=diameter, bed_size_m=bed_size)
         res.save(args.out)
-        print(f"{args.preparation} bed, packing fraction {packing:.4f}\n{format_summary(res.summary)}")
+        print(f"{args.preparation} bed, packing fraction {bed.stats.packing_fraction:.4f}\n{format_summary(res.summary)}")
+        return
+    if args.verb == "fit":
+        _fit(args)
+        return
+    if args.verb == "towed" and load_run_config(args.config).terrain == "rft":
+        from .towed import TowedParams, towed_screw_rft
+
+        res = towed_screw_rft(args.config, _towed_params(args), out_dir=args.out)
+        print(res.summary())
+        print(f"plot: {res.plot}")
         return
     grains = load_grains(args.config, args.friction, args.rolling_friction, args.shape, diameter)
     cache = grains.config.cache_dir
@@ -155,18 +179,42 @@ def _run(args) -> None:
                              pressure_pa=args.pressure)
         res = plate_sinkage(grains, params, cache_dir=cache, out_dir=args.out)
     elif args.verb == "towed":
-        from .towed import TowedParams, towed_screw
+        from .towed import towed_screw
 
-        params = TowedParams(screw=args.screw or "P6", rpm=args.rpm or 60.0, travel_ratios=tuple(args.ratios),
-                             axis_depth_m=args.axis_depth_mm * 1e-3, duration_s=args.duration or 0.5,
-                             vertical_load_n=args.load)
-        res = towed_screw(grains, params, cache_dir=cache, out_dir=args.out)
+        res = towed_screw(grains, _towed_params(args), cache_dir=cache, out_dir=args.out)
     else:
         _scan(args, diameter)
         return
     print(res.summary())
     if getattr(res, "plot", None):
         print(f"plot: {res.plot}")
+
+
+def _towed_params(args):
+    from .towed import TowedParams
+
+    return TowedParams(screw=args.screw or "P6", rpm=args.rpm or 60.0, travel_ratios=tuple(args.ratios),
+                       axis_depth_m=args.axis_depth_mm * 1e-3, duration_s=args.duration or 0.5,
+                       vertical_load_n=args.load)
+
+
+def _fit(args) -> None:
+    from ...diagnosis.measurements import MeasurementSet
+    from ...diagnosis.model import Model, load_model_spec
+    from .workflow import BulkPredictor, calibrate, summary_lines, write_calibration
+
+    model = Model.from_spec(load_model_spec(args.model))
+    effects = [e.strip() for e in args.fit_effects.split(",") if e.strip()]
+    for e in effects:
+        if e not in model.registry:
+            raise ConfigError(f"--fit: unknown effect {e!r}; known: {', '.join(model.registry.names('dem'))}")
+    targets = MeasurementSet.from_targets(args.targets)
+    judge = MeasurementSet.from_targets(args.judge) if args.judge else None
+    with BulkPredictor(workers=args.workers, cache_dir=args.cache) as predictor:
+        cal = calibrate(model, targets, predictor, effects, judge, max_evaluations=args.max_evaluations)
+        print("\n".join(summary_lines(cal)))
+        print(f"report: {write_calibration(cal, args.out)} ({predictor.runs_done} tests run, "
+              f"{predictor.wall_s:.0f} s)")
 
 
 def _scan(args, diameter) -> None:

@@ -77,6 +77,14 @@ def with_apparatus(materials: MaterialsParams, grain: str) -> MaterialsParams:
                       InteractionParams(pair=(grain, SMOOTH_WALL), **SMOOTH_WALL_CONTACT)])
 
 
+def config_name(config: str | RunConfig) -> str:
+    """What a test calls a configuration in its figures and file names: a name as given, a
+    path by its file's stem (``--config my/run.yaml``: ``run``), a RunConfig ``custom``."""
+    if not isinstance(config, str):
+        return "custom"
+    return Path(config).stem if ("/" in config or config.endswith((".yaml", ".yml"))) else config
+
+
 def load_grains(config: str | RunConfig, friction: float | None = None, rolling_friction: float | None = None,
                 shape: str | None = None, diameter_m: float | None = None) -> Grains:
     """The grains of a run configuration (a name such as ``run_coarse`` or a RunConfig), the
@@ -84,7 +92,7 @@ def load_grains(config: str | RunConfig, friction: float | None = None, rolling_
     particle ``shape`` (sphere, clump2) and mean diameter (its spread and the neighbour skin
     scaled with it)."""
     cfg = load_run_config(config) if isinstance(config, str) else config
-    name = config if isinstance(config, str) else "custom"
+    name = config_name(config)
     if cfg.bed is None:
         raise ConfigError(f"{name}: the bulk tests need a DEM bed (terrain: dem), not terrain {cfg.terrain!r}")
     bed = cfg.bed

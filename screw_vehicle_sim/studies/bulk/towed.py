@@ -31,7 +31,9 @@ from ...craft.geometry import screw_mesh, screw_preset
 from ...dem.bed import prepare_bed
 from ...dem.mesh import MeshBody
 from ...dem.simulation import DemSimulation, box_planes
-from .common import Grains, Progress, pyplot, save_figure
+from ...errors import ConfigError
+from ...sim.runs import RunConfig
+from .common import Grains, Progress, config_name, pyplot, save_figure
 from .measure import zero_crossing
 
 log = logging.getLogger(__name__)
@@ -82,8 +84,9 @@ class TowedResult:
         free = self.vertical_load_n is not None
         depth = (f"carrying {self.vertical_load_n:g} N at free depth" if free
                  else f"axis {1e3 * self.axis_depth_m:.0f} mm below the surface")
-        lines = [(f"towed screw ({self.config}, {self.screw} at {self.rpm:g} rpm, {depth}, "
-                 f"mu {self.friction:g}, mu_r {self.rolling_friction:g}, {self.n_grains} grains):"),
+        medium = (f"mu {self.friction:g}, mu_r {self.rolling_friction:g}, {self.n_grains} grains" if self.n_grains
+                  else f"RFT medium, screw friction {self.friction:g}")
+        lines = [f"towed screw ({self.config}, {self.screw} at {self.rpm:g} rpm, {depth}, {medium}):",
                  "   i    V [mm/s]  thrust [N]      lift [N]  torque [N m]" + ("  sinkage [mm]" if free else "")]
         for p in self.points:
             lines.append(f"{p.travel_ratio:5.2f} {1e3 * p.tow_speed_m_s:9.1f} {p.thrust_n:+8.3f} +- {p.thrust_se_n:.3f}"
@@ -177,6 +180,72 @@ def towed_screw(grains: Grains, params: TowedParams | None = None, cache_dir=Non
     return result
 
 
+def towed_screw_rft(config: str | RunConfig, params: TowedParams | None = None, out_dir=None,
+                    progress: bool = True) -> TowedResult:
+    """The rig (module doc) on the RFT half-space of ``config`` (``terrain: rft``; its medium
+    and screw mesh): the same motions, the screw's lowest point set on the surface (z = 0) for
+    free sinkage, the forces averaged over the second half of each run. RFT's stresses follow
+    the velocity's direction and the depth, not time, so each interval (the medium's
+    ``interval_s``, at most 0.5 ms where the depth is free) is one evaluation."""
+    import time
+
+    from ...sim.runs import load_run_config
+    from ...terrain.interface import MeshPlacement
+    from ...terrain.rft import RftTerrain
+
+    params = params or TowedParams()
+    name = config_name(config)
+    config = load_run_config(config) if isinstance(config, str) else config
+    if config.terrain != "rft":
+        raise ConfigError(f"{name}: towed_screw_rft needs terrain: rft (got {config.terrain!r}); "
+                          "towed_screw runs the DEM")
+    medium = config.rft_medium().model_copy(update={"single_precision": False})
+    overrides = config.craft.screw_mesh.model_dump(exclude_none=True)
+    sp = screw_preset(params.screw, **overrides)
+    mesh = MeshBody(screw_mesh(sp), 0)
+    g = config.run.gravity_m_s2
+    terrain = RftTerrain(medium, [mesh], (0.0, 0.0, -g))
+    R = 0.5 * sp.outer_diameter_m
+    surface = medium.surface_z_m
+    free = params.vertical_load_n is not None
+    dt = min(medium.interval_s, 5e-4) if free else medium.interval_s
+    omega = 2.0 * math.pi * params.rpm / 60.0
+    points = []
+    for i in params.travel_ratios:
+        t0 = time.perf_counter()
+        v = i * sp.pitch_m * params.rpm / 60.0
+        z, vz = (surface + R, 0.0) if free else (surface - params.axis_depth_m, 0.0)
+        steps = max(2, round(params.duration_s / dt))
+        rows, depth = [], []
+        for k in range(steps):
+            t = (k + 0.5) * dt
+            q = np.array([[math.cos(0.5 * omega * t), math.sin(0.5 * omega * t), 0.0, 0.0]])
+            placement = MeshPlacement(np.array([[v * t, 0.0, z]]), q, np.array([[v, 0.0, vz]]),
+                                      np.array([[omega, 0.0, 0.0]]))
+            w = terrain.loads_at(placement, with_jacobian=False)[0][0]
+            rows.append(w)
+            if free:  # the lift against the load moves the screw's mass (load / g)
+                vz += (w[2] - params.vertical_load_n) / (params.vertical_load_n / g) * dt
+                z += vz * dt
+                depth.append(surface - (z - R))
+        w = np.array(rows[len(rows) // 2:])
+        half = w.shape[0]
+        points.append(TowedPoint(i, v, float(w[:, 0].mean()), float(w[:, 0].std() / math.sqrt(half)),
+                                 float(w[:, 2].mean()), float(-w[:, 3].mean()), time.perf_counter() - t0,
+                                 float(np.mean(depth[len(depth) // 2:])) if free else float("nan")))
+        if progress:
+            log.info("towed (RFT) %s i = %g: thrust %+.3f N, lift %+.3f N, torque %+.4f N m%s", params.screw, i,
+                     points[-1].thrust_n, points[-1].lift_n, points[-1].torque_n_m,
+                     f", sinkage {1e3 * points[-1].sinkage_m:.1f} mm" if free else "")
+    result = TowedResult(name, params.screw, params.rpm, float("nan") if free else params.axis_depth_m,
+                         float(medium.friction), float("nan"), 0, points,
+                         zero_crossing([q.travel_ratio for q in points], [q.thrust_n for q in points]),
+                         vertical_load_n=params.vertical_load_n)
+    if out_dir is not None:
+        result.plot = plot_towed(result, out_dir)
+    return result
+
+
 def plot_towed(result: TowedResult, out_dir) -> Path:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
@@ -200,4 +269,5 @@ def plot_towed(result: TowedResult, out_dir) -> Path:
     ax.set_title(f"towed {result.screw} at {result.rpm:g} rpm, {depth}")
     ax.legend(fontsize=7)
     load = f"_load{result.vertical_load_n:g}N" if free else ""
-    return save_figure(fig, out_dir, f"towed_{result.screw}{load}_mu{result.friction:g}_mur{result.rolling_friction:g}.png")
+    medium = f"_mu{result.friction:g}_mur{result.rolling_friction:g}" if result.n_grains else f"_rft_{result.config}"
+    return save_figure(fig, out_dir, f"towed_{result.screw}{load}{medium}.png")
