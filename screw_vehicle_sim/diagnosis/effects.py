@@ -351,7 +351,20 @@ def _grain_pair(data: dict, effect: str) -> dict:
     raise ConfigError(f"effects.{effect}: the materials have no interaction [{grain}, {grain}]")
 
 
-class GrainFriction(Effect):
+class _GrainContactEffect(Effect):
+    """An offset of one coefficient (``coefficient``) of the grain-grain interaction, kept at
+    zero or above."""
+
+    coefficient: ClassVar[str]
+    backends = frozenset({"dem"})
+
+    def configure(self, data, values):
+        (delta,) = values.values()
+        pair = _grain_pair(data, self.name)
+        pair[self.coefficient] = max(0.0, pair[self.coefficient] + delta)
+
+
+class GrainFriction(_GrainContactEffect):
     """The grains' sliding friction on each other differs from the assumed one: glass-glass
     friction is 0.1-0.5 by cleanliness, humidity and wear (the paper's Table 1 takes 0.16), and
     it sets the bed's angle of repose and its shear strength under a load. DEM only; the grains
@@ -360,14 +373,10 @@ class GrainFriction(Effect):
     name = "grain_friction"
     acts_on = "contact law"
     parameters = (Parameter("delta_friction", "-", 0.0, -0.5, 1.0, 0.1),)
-    backends = frozenset({"dem"})
-
-    def configure(self, data, values):
-        pair = _grain_pair(data, self.name)
-        pair["static_friction"] = max(0.0, pair["static_friction"] + values["delta_friction"])
+    coefficient = "static_friction"
 
 
-class GrainRollingFriction(Effect):
+class GrainRollingFriction(_GrainContactEffect):
     """The model's spheres roll more freely than the real beads: out-of-round, rough and
     bonded by humidity, real grains resist rolling, which a rolling friction stands in for (as
     EDEM's does); it raises the angle of repose and the bed's resistance to shear. DEM only;
@@ -376,11 +385,7 @@ class GrainRollingFriction(Effect):
     name = "grain_rolling_friction"
     acts_on = "contact law"
     parameters = (Parameter("delta_rolling_friction", "-", 0.0, -0.5, 0.5, 0.05),)
-    backends = frozenset({"dem"})
-
-    def configure(self, data, values):
-        pair = _grain_pair(data, self.name)
-        pair["rolling_friction"] = max(0.0, pair["rolling_friction"] + values["delta_rolling_friction"])
+    coefficient = "rolling_friction"
 
 
 class SettlingFriction(Effect):

@@ -155,17 +155,16 @@ class Model:
         condition, ``MeasurementSet.steady_windows``), moved by any latency the model's
         instrument has beyond the model file's; absent, the lab's criterion chooses it on the run."""
         cfg, mocap = self.configured(condition, seed, edit, noisy)
-        holder = {"mocap": mocap}
         loads = [(_class_path(cls), v) for n, v in self.effects.items()
                  if (cls := self.registry[n]).external_load is not Effect.external_load]
-        task = dict(config=cfg.model_dump(mode="json"), mocap=MocapParams(**holder["mocap"]).model_dump(mode="json"),
+        task = dict(config=cfg.model_dump(mode="json"), mocap=MocapParams(**mocap).model_dump(mode="json"),
                     duration_s=round(self.duration_s(cfg.run.gravity_m_s2), 6),
                     host_counts_per_rev=self.base_config.craft.drive.host_cpr, loads=loads)
         if window is not None:  # only then: a free observation's cache key is as before
             # the lab's stamps carry the instrument's latency the model file states; a model whose
             # stamps are later (a latency effect) sees the lab's window later by as much, as the
             # criterion reading its stamps would have put it (the steady velocity stays blind)
-            mp = MocapParams(**holder["mocap"])
+            mp = MocapParams(**mocap)
             shift = mp.latency_s - self.spec.mocap.latency_s if mp.stamp == "receive" else 0.0
             task["steady_window_s"] = [float(window[0]) + shift, float(window[1]) + shift]
         return task
@@ -293,7 +292,7 @@ class Predictor:
     disk by content hash). ``workers`` > 1: a process pool (spawned: RFT runs are single-
     threaded); ``client``: a Dask client (``client.map``) for a cluster. A predictor of other
     measurements (``studies.bulk.workflow``: bulk tests) keeps all of this and replaces
-    ``run_task`` (a module-level function: workers import it) and ``predict``."""
+    ``run_task`` (a module-level function: workers import it) and ``tasks``."""
 
     run_task = staticmethod(simulate)
 
