@@ -11,7 +11,8 @@ Dask cluster), so ``diagnosis.compare`` measures the misfit in tolerance units a
 Jacobian at the result, on the DEM the regression through every model evaluated). A second
 targets file judges the fit: compared before and after, never fitted.
 
-A target's condition names its test and the test's settings (lengths in grain diameters):
+A target's condition names its test and the test's settings (lengths in grain diameters
+where the name gives no unit):
 
 ==============  ==================================================  =====================
 test            settings (default)                                  output
@@ -127,30 +128,29 @@ def run_bulk_task(task: dict) -> dict:
         r = (towed_screw_rft(cfg, params, progress=False) if cfg.terrain == "rft" else
              towed_screw(load_grains(cfg), params, cache_dir=cfg.cache_dir, progress=False))
         (pt,) = r.points
-        return {"towed_thrust_n": pt.thrust_n, "towed_sinkage_m": pt.sinkage_m, "towed_lift_n": pt.lift_n,
-                "towed_torque_n_m": pt.torque_n_m, "wall_s": time.perf_counter() - t0}
-    grains = load_grains(cfg)
-    if test == "repose":
+        row = {"towed_thrust_n": pt.thrust_n, "towed_sinkage_m": pt.sinkage_m, "towed_lift_n": pt.lift_n,
+               "towed_torque_n_m": pt.torque_n_m}
+    elif test == "repose":
         from .repose import ReposeParams, angle_of_repose
 
-        r = angle_of_repose(grains, ReposeParams(n_grains=int(s["grains"]), tube_diameter_grains=s["tube_diameter"],
+        r = angle_of_repose(load_grains(cfg), ReposeParams(n_grains=int(s["grains"]), tube_diameter_grains=s["tube_diameter"],
                                                  lift_speed_m_s=s["lift_speed"], seed=1 + seed), progress=False)
         row = {"repose_angle_deg": r.angle_deg, "column_packing": r.column_packing, "at_rest": r.at_rest}
     elif test == "drain":
         from .drain import DrainParams, drained_angle
 
-        r = drained_angle(grains, DrainParams(n_grains=int(s["grains"]), box_grains=s["box"],
+        r = drained_angle(load_grains(cfg), DrainParams(n_grains=int(s["grains"]), box_grains=s["box"],
                                               orifice_grains=s["orifice"], seed=1 + seed), progress=False)
         row = {"drain_angle_deg": r.angle_deg, "grains_left": r.n_left, "at_rest": r.at_rest}
     elif test == "packing":
         from .packing import bed_packing
 
-        r = bed_packing(grains, "poured", s["footprint"], s["depth"], cache_dir=cfg.cache_dir, progress=False)
+        r = bed_packing(load_grains(cfg), "poured", s["footprint"], s["depth"], cache_dir=cfg.cache_dir, progress=False)
         row = {"packing_fraction": r.packing_fraction, "coordination_number": r.coordination_number}
     elif test == "plate":
         from .plate import PlateParams, plate_sinkage
 
-        r = plate_sinkage(grains, PlateParams(plate_side_m=s["plate_mm"] * 1e-3, depth_m=s["depth_mm"] * 1e-3,
+        r = plate_sinkage(load_grains(cfg), PlateParams(plate_side_m=s["plate_mm"] * 1e-3, depth_m=s["depth_mm"] * 1e-3,
                                               pressure_pa=s["pressure_pa"]), cache_dir=cfg.cache_dir, progress=False)
         row = {"plate_sinkage_m": r.sinkage_at_pressure_m, "bekker_k": r.bekker_k, "bekker_n": r.bekker_n}
     else:  # craft_at_rest
