@@ -9,11 +9,12 @@
     python -m screw_vehicle_sim.studies.bulk drive   [--screw P6] [--rpm 60] [--duration 2.5] --preparation dense
     python -m screw_vehicle_sim.studies.bulk towed   [--screw P6] [--rpm 60] [--ratios 0,0.5,0.8,1,1.5] [--axis-depth-mm 0 | --load 3.5]
     python -m screw_vehicle_sim.studies.bulk scan    --frictions 0.16,0.3 --rollings 0,0.05,0.1 [--target-angle 23]
-    python -m screw_vehicle_sim.studies.bulk fit     --model model_bulk --targets config/bulk_targets.yaml
+    python -m screw_vehicle_sim.studies.bulk fit     --model model_bulk --targets bulk_targets_glass_beads
                                                      --fit grain_rolling_friction,settling_friction [--judge FILE] [--workers 2]
 
-Each prints its figures and writes a plot to ``--out`` (default ``bulk_out``). ``--config`` names a
-run configuration (its materials and bed grains); ``--friction``/``--rolling-friction`` replace the
+Each prints its figures and writes a plot to ``--out`` (default ``bulk_out``); ``fit`` writes its
+report there. ``--config`` names a run configuration (its materials and bed grains; ``towed`` on
+one with ``terrain: rft`` runs the RFT medium); ``--friction``/``--rolling-friction`` replace the
 grain-grain contact, ``--shape``/``--diameter-mm`` the grains. Exit status 2 on a bad flag.
 """
 from __future__ import annotations
