@@ -71,12 +71,27 @@ def test_the_contact_and_preparation_effects_move_the_grains_own_figures_and_sta
     assert not {"grain_friction", "settling_friction"} & set(Registry().names("rft"))
 
 
+def test_the_bulk_predictor_packs_a_bed_poured_frictionless_denser_and_runs_a_model_once(tmp_path):
+    model = Model.from_spec(ModelSpec(base="run_coarse", overrides={"bed.settle.settling_friction": 0.0}))
+    loose = model.with_effects({"settling_friction": {"delta_settling_friction": 0.2}})
+    with BulkPredictor(cache_dir=tmp_path / "cache") as predictor:
+        dense_phi = predictor.predict(model, [SMALL_BED], ("packing_fraction",)).mean[0, 0]
+        loose_phi = predictor.predict(loose, [SMALL_BED], ("packing_fraction",)).mean[0, 0]
+        runs = predictor.runs_done
+        again = predictor.predict(loose, [{"test": "packing", "footprint": 10.0, "depth": 6.0}], ("packing_fraction",))
+        assert predictor.runs_done == runs == 2  # 10 and 10.0 grains are the same test, not run again
+    assert dense_phi > loose_phi + 0.02 and 0.55 < loose_phi < dense_phi < 0.68
+    assert again.mean[0, 0] == loose_phi
+
+
+@pytest.mark.slow
 def test_fitting_the_settling_friction_to_a_looser_target_packs_the_bed_to_it(tmp_path):
     """A twin: the target is the packing the model itself gives poured at settling friction
     0.2, the model starts at 0 (frictionless: dense, 0.65 against 0.60 on this bed). Packing
     falls as the pouring friction rises, so the fit must raise it and end within two sigma of
     the target, chi2 falling tenfold. (Above 0.2 the packing of 8 mm spheres hardly falls
-    further: 0.60 at 0.2 and 0.5 alike.)"""
+    further: 0.60 at 0.2 and 0.5 alike.) Some 90 s of settling on two cores: opt-in
+    (``-m slow``); the fit itself is checked on the RFT twin below in CI."""
     model = Model.from_spec(ModelSpec(base="run_coarse", overrides={"bed.settle.settling_friction": 0.0}))
     loose = model.with_effects({"settling_friction": {"delta_settling_friction": 0.2}})
     with BulkPredictor(cache_dir=tmp_path / "cache") as predictor:

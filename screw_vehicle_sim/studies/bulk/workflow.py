@@ -269,8 +269,12 @@ def plot_calibration(cal: BulkCalibration, path: Path) -> Path:
     if cal.judged_before is not None:
         sets.append(("judged on", cal.judged_before, cal.judged_after))
     entries = [(kind, b, a, i, j) for kind, b, a in sets for i, j in zip(*np.nonzero(b.measurements.n))]
-    fig, axes = plt.subplots(1, len(entries), figsize=(2.6 * len(entries), 3.2), squeeze=False)
-    for ax, (kind, b, a, i, j) in zip(axes[0], entries):
+    cols = min(5, len(entries))
+    rows = -(-len(entries) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols, 3.4 * rows), squeeze=False)
+    for ax in axes.ravel()[len(entries):]:
+        ax.set_visible(False)
+    for ax, (kind, b, a, i, j) in zip(axes.ravel(), entries):
         m = b.measurements
         ax.axhspan(m.mean[i, j] - m.std[i, j], m.mean[i, j] + m.std[i, j], color="0.9")
         ax.errorbar([0], [m.mean[i, j]], yerr=[m.std[i, j]], fmt="ks", capsize=4, label="target +- tolerance")
@@ -279,7 +283,8 @@ def plot_calibration(cal: BulkCalibration, path: Path) -> Path:
         ax.set_xticks([0, 1, 2])
         ax.set_xticklabels(["target", "start", "fitted"], fontsize=7)
         ax.set_xlim(-0.5, 2.5)
-        ax.set_title(f"{kind}: {condition_label(m.conditions[i])}", fontsize=7)
+        settings = condition_label(m.conditions[i]).split(" ")
+        ax.set_title(f"{kind}: {settings[0]}\n{' '.join(settings[1:])}", fontsize=7)
         ax.set_ylabel(OUTPUTS[m.outputs[j]], fontsize=7)
     axes[0][0].legend(fontsize=6)
     fig.tight_layout()
