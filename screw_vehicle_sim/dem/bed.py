@@ -301,6 +301,19 @@ def _load_settle_checkpoint(path):
     return sim, extra["settle_phase"], int(extra["phase_end_step"])
 
 
+def levelled_surface(centres, radii, lo_xy, hi_xy, d: float) -> float:
+    """The free surface a levelled bed shows [m]: the median, over columns about two grain
+    diameters ``d`` square tiling the footprint [lo_xy, hi_xy], of each column's highest
+    element top (elements at ``centres`` with ``radii``); columns without one are left out."""
+    nx = max(1, int((hi_xy[0] - lo_xy[0]) / (2 * d)))
+    ny = max(1, int((hi_xy[1] - lo_xy[1]) / (2 * d)))
+    ix = np.clip(((centres[:, 0] - lo_xy[0]) / (hi_xy[0] - lo_xy[0]) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((centres[:, 1] - lo_xy[1]) / (hi_xy[1] - lo_xy[1]) * ny).astype(int), 0, ny - 1)
+    col_top = np.full(nx * ny, -np.inf)
+    np.maximum.at(col_top, ix * ny + iy, centres[:, 2] + radii)
+    return float(np.median(col_top[np.isfinite(col_top)]))
+
+
 def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
               resolution: int = 40) -> BedStats:
     """Packing fraction and mean coordination number in the bed's interior.
@@ -314,14 +327,7 @@ def bed_stats(sim: DemSimulation, box_lo, box_hi, margin_diameters: float = 3.0,
     """
     p = sim.particles
     d = 2.0 * float(np.cbrt(p.volume.mean() * 3.0 / (4.0 * np.pi)))
-    top = sim.ex[:, 2] + p.e_radius
-    nx = max(1, int((box_hi[0] - box_lo[0]) / (2 * d)))
-    ny = max(1, int((box_hi[1] - box_lo[1]) / (2 * d)))
-    ix = np.clip(((sim.ex[:, 0] - box_lo[0]) / (box_hi[0] - box_lo[0]) * nx).astype(int), 0, nx - 1)
-    iy = np.clip(((sim.ex[:, 1] - box_lo[1]) / (box_hi[1] - box_lo[1]) * ny).astype(int), 0, ny - 1)
-    col_top = np.zeros(nx * ny)
-    np.maximum.at(col_top, ix * ny + iy, top)
-    surface = float(np.median(col_top[col_top > 0]))
+    surface = levelled_surface(sim.ex, p.e_radius, box_lo, box_hi, d)
     # a bed only a few grains deep (a test bed) is measured with the margin that leaves an
     # interior one grain across; the margin used is reported with the figures
     extent = min(box_hi[0] - box_lo[0], box_hi[1] - box_lo[1], surface - box_lo[2])

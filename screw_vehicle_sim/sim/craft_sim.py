@@ -31,7 +31,7 @@ from ..craft.coupling import CoupledCraft, ExternalLoad, part_pose
 from ..terrain.dem_bed import dem_terrain
 from ..craft.drives import CraftDrives
 from ..craft.rigid_body import initial_state
-from ..dem.bed import BedParams, SettledBed, prepare_bed
+from ..dem.bed import BedParams, SettledBed, levelled_surface, prepare_bed
 from ..dem.integrate import mat_vec3, place_elements, quat_matrix, rotation_matrix
 from ..dem.moving_window import MovingWindow
 from ..dem.params import gravity_vector, material_table
@@ -249,20 +249,16 @@ def place_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float, dro
 def surface_under_craft(model: CraftModel, bed: SettledBed, rear_clearance_m: float) -> tuple[float, float]:
     """(highest grain top, levelled surface) [m] under the footprint ``place_craft`` uses: the
     craft is set on the first; the second is the median over columns two grain diameters
-    square of each column's highest grain top, the surface a levelled bed shows (as
-    ``dem.bed.bed_stats``'s). On coarse grains the two differ by a good part of a grain."""
+    square of each column's highest grain top, the surface a levelled bed shows
+    (``dem.bed.levelled_surface``, as ``bed_stats`` takes it). On coarse grains the two differ
+    by a good part of a grain."""
     x, y, lo, hi, ex, under = _footprint(model, bed, rear_clearance_m)
     p = bed.particles
     if not under.any():
         return float(bed.box_lo[2]), float(bed.box_lo[2])
-    top = ex[under, 2] + p.e_radius[under]
-    cell = 4.0 * float(p.e_radius.mean())
-    ix = np.floor((ex[under, 0] - (x + lo[0])) / cell).astype(int)
-    iy = np.floor((ex[under, 1] - (y + lo[1])) / cell).astype(int)
-    key = ix * (int((hi[1] - lo[1]) / cell) + 2) + iy
-    col = np.full(key.max() + 1, -np.inf)
-    np.maximum.at(col, key, top)
-    return float(top.max()), float(np.median(col[np.isfinite(col)]))
+    r = p.e_radius[under]
+    levelled = levelled_surface(ex[under], r, (x + lo[0], y + lo[1]), (x + hi[0], y + hi[1]), 2.0 * float(r.mean()))
+    return float((ex[under, 2] + r).max()), levelled
 
 
 class CoupledSimulation(CraftSimulation):
