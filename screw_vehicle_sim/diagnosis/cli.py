@@ -25,7 +25,7 @@ from pathlib import Path
 from ..errors import ConfigError, ScrewSimError
 from .measurements import MeasurementSet
 from .model import Model, Predictor, load_model_spec
-from .report import plot_residuals, write_report
+from .report import final_model, plot_residuals, write_report
 from .acceptance import add_effect
 from .compare import compare
 from .loop import improve
@@ -125,11 +125,8 @@ def _run(args) -> int:
         if args.verb == "report":
             steps = improve(model, meas, predictor, max_effects=args.max_effects, top=args.top,
                             refit_existing=args.refit_existing, feasible=feasible)
-            final = steps[-1].comparison.model
-            for st in steps:  # the model after the last accepted effect
-                if st.decision is not None and st.decision.accepted:
-                    final = st.decision.model
-            held = None if judged is None else (compare(model, judged, predictor), compare(final, judged, predictor))
+            held = None if judged is None else (compare(model, judged, predictor),
+                                                compare(final_model(steps), judged, predictor))
             path = write_report(steps, out, spec, judged=held)
             print(path.read_text())
             return 0

@@ -37,6 +37,11 @@ def _versions(steps: list[Step]) -> tuple[list[Comparison], list[float]]:
     return comps, held
 
 
+def final_model(steps: list[Step]):
+    """The loop's final model: the first model with every accepted effect (``_versions``)."""
+    return _versions(steps)[0][-1].model
+
+
 def plot_error(steps: list[Step], path: Path) -> None:
     import matplotlib
 
